@@ -1,0 +1,1 @@
+"""app: the operator station (teleop controller, API, viser view, recorder, command line)."""

@@ -1,0 +1,100 @@
+"""The one state snapshot the control tick publishes to every view and API stream.
+
+Views draw it and never compute kinematics of their own: everything they show (poses of the robot and of the
+commanded ghost, the predicted turning circle, alarms) is in here. Arrays are numpy; units SI and radians.
+Frames are those of :mod:`kinematics.conventions`; "world" has ``z`` up and the ground at ``z = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from robot_bridge import RobotCommand, RobotState
+
+Mode = Literal["hold", "puppet", "tunneling", "m_config", "compliant", "gait"]
+MODES: tuple[Mode, ...] = ("hold", "puppet", "tunneling", "m_config", "compliant", "gait")
+Severity = Literal["info", "warning", "error"]
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """Something the operator must know. ``code`` is stable for programs; ``message`` is for people."""
+
+    code: str
+    message: str
+    severity: Severity = "warning"
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Where the robot goes, from :func:`kinematics.predict_motion`.
+
+    Attributes:
+        twist: ``(3,)`` planar body twist of the head ``(forward m/s, left m/s, yaw rate rad/s)`` in the head frame.
+        turning_radius_m: signed radius of the head's path (positive = left turn), ``None`` when straight or still.
+        icr_head: ``(2,)`` instantaneous centre of rotation in the head frame (x forward, y left), or ``None``.
+        icr_world: ``(2,)`` the same centre in the world frame where the head's world pose is known, else ``None``.
+        segment_velocities: ``(n, 2)`` planar velocity of each segment centre in the head frame, m/s.
+    """
+
+    twist: np.ndarray
+    turning_radius_m: float | None
+    icr_head: np.ndarray | None
+    icr_world: np.ndarray | None
+    segment_velocities: np.ndarray
+
+
+@dataclass(frozen=True)
+class HeadPose:
+    """Planar world pose of the head segment's centre: metres and radians (heading 0 = world ``+x``)."""
+
+    x: float
+    y: float
+    heading: float
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything one control tick knows, published once per tick.
+
+    Attributes:
+        seq: tick counter, increasing by one per published snapshot.
+        stamp: monotonic time of the tick, seconds.
+        mode: the current mode.
+        mode_params: the mode's parameters as the operator set them (``turning_radius_m``, ``theta_m_deg``...).
+        estop: the e-stop is latched.
+        drive_active: the screws are allowed to turn (hold-to-run held / heartbeat fresh, no e-stop, no alarm hold).
+        state: the newest robot telemetry (``None`` before the first).
+        command: the command sent this tick, after the safety filter.
+        predicted: prediction from the commanded targets ("where the robot will go").
+        measured: prediction from the measured state ("where it goes"), ``None`` without telemetry.
+        fitted_radius_m: radius of a circle fitted to the recent head trajectory (simulation), ``None`` if unknown.
+        head_pose: the head's planar world pose, ``None`` where the backend cannot know it.
+        doll_angles: ``(n - 1, 2)`` latest doll (physical or virtual) joint angles, or ``None``.
+        alarms: active alarms.
+        backend: name of the robot backend.
+        terrain: terrain name in simulation, else ``None``.
+        lease_holder: id of the client holding control, or ``None``.
+    """
+
+    seq: int
+    stamp: float
+    mode: Mode
+    mode_params: dict[str, float | str | None]
+    estop: bool
+    drive_active: bool
+    state: RobotState | None
+    command: RobotCommand
+    predicted: Prediction
+    measured: Prediction | None
+    fitted_radius_m: float | None
+    head_pose: HeadPose | None
+    doll_angles: np.ndarray | None
+    alarms: tuple[Alarm, ...] = ()
+    backend: str = "sim"
+    terrain: str | None = None
+    lease_holder: str | None = None
+    extras: dict[str, object] = field(default_factory=dict)
