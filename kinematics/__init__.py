@@ -24,6 +24,8 @@ from .geometry import (
     load_geometry,
     save_geometry,
 )
+from .predict import MotionPrediction, Regime, predict_motion, regime_wishes
+from .resistive import TwistSolution, instantaneous_centre, solve_planar_twist
 
 __all__ = [
     "PAPER_ROBOT",
@@ -31,18 +33,25 @@ __all__ = [
     "YAW",
     "GeometryError",
     "JointRange",
+    "MotionPrediction",
+    "Regime",
     "SnakeGeometry",
     "SnakePoses",
+    "TwistSolution",
     "deflection_from_planar",
     "forward_kinematics",
     "geometry_from_dict",
     "geometry_to_dict",
+    "instantaneous_centre",
     "joint_angles_from_direction",
     "joint_direction",
     "load_geometry",
     "planar_from_deflection",
     "planar_pose_to_rotation",
+    "predict_motion",
+    "regime_wishes",
     "save_geometry",
+    "solve_planar_twist",
     "ujoint_rotation",
     "wrap_angle",
 ]

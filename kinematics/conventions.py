@@ -111,11 +111,18 @@ def ujoint_rotation(joint_angles: ArrayLike) -> np.ndarray:
     pitch, yaw = q[..., PITCH], q[..., YAW]
     cp, sp = np.cos(pitch), np.sin(pitch)
     cy, sy = np.cos(yaw), np.sin(yaw)
-    # Rz(yaw) @ Ry(-pitch), written out: one stack instead of two matmuls keeps FK fast.
-    row0 = np.stack([cy * cp, -sy, -cy * sp], -1)
-    row1 = np.stack([sy * cp, cy, -sy * sp], -1)
-    row2 = np.stack([sp, np.zeros_like(sp), cp], -1)
-    return np.stack([row0, row1, row2], -2)
+    # Rz(yaw) @ Ry(-pitch), written out element by element: far cheaper than stacking or two matmuls.
+    out = np.empty((*q.shape[:-1], 3, 3))
+    out[..., 0, 0] = cy * cp
+    out[..., 0, 1] = -sy
+    out[..., 0, 2] = -cy * sp
+    out[..., 1, 0] = sy * cp
+    out[..., 1, 1] = cy
+    out[..., 1, 2] = -sy * sp
+    out[..., 2, 0] = sp
+    out[..., 2, 1] = 0.0
+    out[..., 2, 2] = cp
+    return out
 
 
 def joint_direction(joint_angles: ArrayLike) -> np.ndarray:

@@ -71,15 +71,17 @@ def forward_kinematics(
     batch = q.shape[:-2]
     m = q.shape[-2]
     l = float(half_pitch_m)
-    # R_tail_head for every joint; the tail side's rotation is the head side's times its transpose.
-    r_rel_t = np.swapaxes(ujoint_rotation(q), -1, -2)  # (..., m, 3, 3) = R_head_tail
-    rots = np.empty((*batch, m + 1, 3, 3))
-    if base_rotation is None:
-        rots[..., 0, :, :] = np.eye(3)
-    else:
-        rots[..., 0, :, :] = np.asarray(base_rotation, dtype=float)
-    for k in range(m):  # a scan: each segment's orientation depends on the one before it
-        rots[..., k + 1, :, :] = rots[..., k, :, :] @ r_rel_t[..., k, :, :]
+    # Segment k's orientation is R_world_head @ r_0 @ r_1 ... @ r_{k-1} with r_j = R_head_tail of joint j
+    # (the transpose of R_tail_head). The prefix products come from a Hillis-Steele scan: log2(n) batched
+    # matmuls instead of n sequential ones.
+    prefix = np.empty((*batch, m + 1, 3, 3))
+    prefix[..., 0, :, :] = np.eye(3)
+    prefix[..., 1:, :, :] = np.swapaxes(ujoint_rotation(q), -1, -2)
+    step = 1
+    while step <= m:
+        prefix[..., step:, :, :] = prefix[..., :-step, :, :] @ prefix[..., step:, :, :]
+        step *= 2
+    rots = prefix if base_rotation is None else np.asarray(base_rotation, dtype=float)[..., None, :, :] @ prefix
     axes = rots[..., :, 0]  # (..., n, 3) forward axes
     # Centre i+1 = centre i - l axis_i - l axis_{i+1}; joint k = centre k - l axis_k.
     steps = -l * (axes[..., :-1, :] + axes[..., 1:, :])

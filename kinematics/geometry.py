@@ -187,7 +187,9 @@ class SnakeGeometry:
                 f"got {self.blade_tip_radius_m}"
             )
         if not 0 < self.screw_pitch_angle_rad < math.pi / 2:
-            raise GeometryError(f"robot.screw_pitch_angle_deg: expected 0..90, got {math.degrees(self.screw_pitch_angle_rad)}")
+            raise GeometryError(
+                f"robot.screw_pitch_angle_deg: expected 0..90, got {math.degrees(self.screw_pitch_angle_rad)}"
+            )
         if not isinstance(self.screw_starts, int) or self.screw_starts < 1:
             raise GeometryError(f"robot.screw_starts: expected a whole number >= 1, got {self.screw_starts!r}")
         if len(self.screw_handedness) != self.segments or any(h not in (1, -1) for h in self.screw_handedness):
@@ -258,7 +260,9 @@ def geometry_from_dict(data: dict[str, Any]) -> SnakeGeometry:
     """
     unknown_top = set(data) - {"robot", "limits"}
     if unknown_top:
-        raise GeometryError(f"unknown table(s) {sorted(unknown_top)}; expected [robot] and [limits.robot]/[limits.doll]")
+        raise GeometryError(
+            f"unknown table(s) {sorted(unknown_top)}; expected [robot] and [limits.robot]/[limits.doll]"
+        )
     robot = data.get("robot", {})
     if not isinstance(robot, dict):
         raise GeometryError("robot: expected a table")
@@ -328,7 +332,10 @@ def geometry_to_dict(geometry: SnakeGeometry) -> dict[str, Any]:
             "shape": rng.shape,
         }
 
-    return {"robot": robot, "limits": {"robot": limit_table(geometry.robot_limits), "doll": limit_table(geometry.doll_limits)}}
+    return {
+        "robot": robot,
+        "limits": {"robot": limit_table(geometry.robot_limits), "doll": limit_table(geometry.doll_limits)},
+    }
 
 
 def load_geometry(path: str | Path) -> SnakeGeometry:
