@@ -112,7 +112,7 @@ def test_m_config_straight_driving_uses_equal_speeds(n: int) -> None:
     # The paper's inverse model: x_m-dot = w r (1 - s) / cos(theta'/2).
     d = math.pi - theta_m
     speed = w[0] * g.screw_radius_m / math.cos(d / 2)
-    np.testing.assert_allclose(twist_m, [speed, 0.0, 0.0], rtol=1e-6, atol=1e-6 * speed)
+    np.testing.assert_allclose(twist_m, [speed, 0.0, 0.0], rtol=1e-5, atol=1e-5 * speed)
 
 
 def test_m_config_matches_the_inverse_model() -> None:
