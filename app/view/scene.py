@@ -1,0 +1,474 @@
+"""The 3D scene: builds every node once, then poses them from each snapshot.
+
+Node names (world frame ``W``: ``z`` up, ground at ``z = 0``; metres):
+
+==============================  ==============================================================================
+``/ground``                     grid, tinted by the simulator's terrain
+``/trail/chunk_<i>``            the head's path so far (line segments, chunked so only the newest chunk changes)
+``/robot/seg_<i>``              measured pose of segment ``i`` (``T_world_segment``; 0 = head)
+``/robot/seg_<i>/screw``        the screw body, turned about its ``+x`` by the integrated measured screw speed
+``/robot/seg_<i>/ujoint_*``     U-joint halves (``front`` on the tail side carries the cross, ``rear``)
+``/robot/seg_0/camera``         the head camera
+``/ghost/seg_<i>``              translucent commanded pose, rooted at the measured head pose
+``/cones/joint_<k>``            U-joint frame (tail-side orientation) of the robot's joint ``k``
+``/cones/joint_<k>/robot``      the robot's joint range (red), ``/doll`` the doll's (blue)
+``/cones/joint_<k>/ray``        the measured joint direction; amber near a limit or the 90 deg singularity
+``/doll/root``                  the virtual Voodoo Doll's base, beside the robot's head (planar pose only)
+``/doll/root/seg_<i>``          doll segments, posed by FK of the doll's angles (scaled)
+``/doll/root/seg_<k>/gizmo``    the doll's U-joint ``k`` gizmo (see :mod:`app.view.gizmo`)
+``/prediction/circle``          the predicted turning circle (a unit circle scaled to ``|R|`` at the ICR)
+``/prediction/icr``             the predicted instantaneous centre of rotation
+``/prediction/fitted``          the circle fitted to the actual trajectory (simulation)
+==============================  ==============================================================================
+
+The view never computes kinematics of its own: measured poses come from the snapshot; the commanded ghost and the
+doll are posed by :func:`kinematics.forward_kinematics` in :func:`chain_poses`, the one helper that calls it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import viser
+import viser.transforms as vtf
+
+from app.snapshot import Snapshot
+from kinematics import SnakeGeometry, SnakePoses, forward_kinematics, joint_direction, planar_pose_to_rotation
+from kinematics.limits import JointLimitSet, doll_limit_set, robot_limit_set
+
+from . import meshes
+from .gizmo import joint_angles_to_gizmo_wxyz
+
+ROBOT_COLOR = (196, 150, 60)
+GHOST_COLOR = (90, 200, 255)
+DOLL_COLOR = (120, 140, 230)
+UJOINT_COLOR = (70, 70, 80)
+ROBOT_CONE_COLOR = (230, 60, 50)
+DOLL_CONE_COLOR = (60, 110, 235)
+RAY_COLOR = (40, 200, 90)
+RAY_WARN_COLOR = (255, 176, 0)
+PREDICTION_COLOR = (255, 120, 0)
+FITTED_COLOR = (20, 170, 160)
+TRAIL_COLOR = (200, 40, 160)
+
+TERRAIN_TINTS: dict[str, tuple[int, int, int]] = {
+    "tile": (175, 175, 190),
+    "concrete": (150, 150, 150),
+    "forest_floor": (110, 85, 55),
+    "grass": (70, 150, 60),
+    "gravel": (140, 125, 105),
+}
+"""Grid cell colour per terrain name (the simulator's terrains, paper Table III)."""
+DEFAULT_TINT = (120, 120, 130)
+
+WARN_MARGIN_RAD = math.radians(8.0)
+"""The joint ray turns amber when it is within this angle of a robot limit or of the 90 deg singularity."""
+DOLL_SCALE = 0.5
+"""Size of the virtual doll relative to the robot."""
+DOLL_OFFSET_HEAD_M = np.array([0.0, 0.9, 0.35])
+"""Where the doll's head sits, in the robot head's planar frame (x forward, y left, z up), metres."""
+TRAIL_CHUNK = 200
+"""Points per trail chunk: only the newest chunk is re-sent."""
+TRAIL_STEP_M = 0.02
+"""A new trail point is added once the head moved this far."""
+TRAIL_MAX_CHUNKS = 30
+
+
+def chain_poses(
+    joint_angles: npt.ArrayLike,
+    geometry: SnakeGeometry,
+    base_rotation: npt.ArrayLike | None = None,
+    base_position: npt.ArrayLike | None = None,
+    scale: float = 1.0,
+) -> SnakePoses:
+    """The one place the view calls kinematics: poses of a snake from its joint angles and head pose.
+
+    Args:
+        joint_angles: ``(n - 1, 2)`` ``[pitch, yaw]``, radians.
+        geometry: robot description (``half_pitch_m``).
+        base_rotation: ``(3, 3)`` ``R_world_head`` (identity if omitted).
+        base_position: ``(3,)`` head centre, metres (origin if omitted).
+        scale: length scale (the doll is a scaled model).
+
+    Returns:
+        :class:`kinematics.SnakePoses` in the base's frame.
+    """
+    return forward_kinematics(joint_angles, geometry.half_pitch_m * scale, base_rotation, base_position)
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """Measured world poses of the robot, metres: ``positions (n, 3)``, ``rotations (n, 3, 3)``."""
+
+    positions: np.ndarray
+    rotations: np.ndarray
+
+
+def measured_pose(snapshot: Snapshot, geometry: SnakeGeometry) -> RobotPose:
+    """World poses of the robot's segments from a snapshot.
+
+    The backend's world poses when it knows them (the simulator does); otherwise the measured joint angles posed
+    from the planar head pose (or the origin) by :func:`chain_poses`, with the bodies resting on the ground.
+    """
+    state = snapshot.state
+    if state is not None and state.segment_positions_world is not None and state.segment_rotations_world is not None:
+        return RobotPose(np.asarray(state.segment_positions_world), np.asarray(state.segment_rotations_world))
+    q = state.joint_angles if state is not None else snapshot.command.joint_targets
+    head = snapshot.head_pose
+    x, y, heading = (head.x, head.y, head.heading) if head is not None else (0.0, 0.0, 0.0)
+    poses = chain_poses(q, geometry, planar_pose_to_rotation(heading), np.array([x, y, geometry.blade_tip_radius_m]))
+    return RobotPose(poses.segment_positions, poses.segment_rotations)
+
+
+def wxyz_from_matrix(rotations: npt.ArrayLike) -> np.ndarray:
+    """``(..., 4)`` wxyz quaternions from ``(..., 3, 3)`` rotation matrices."""
+    return vtf.SO3.from_matrix(np.asarray(rotations, dtype=float)).wxyz
+
+
+def rotation_x_wxyz(angle: npt.ArrayLike) -> np.ndarray:
+    """``(..., 4)`` wxyz of rotations by ``angle`` (rad) about ``+x``."""
+    a = np.asarray(angle, dtype=float) / 2.0
+    out = np.zeros((*a.shape, 4))
+    out[..., 0] = np.cos(a)
+    out[..., 1] = np.sin(a)
+    return out
+
+
+def rotation_between_x(direction: npt.ArrayLike) -> np.ndarray:
+    """``(..., 4)`` wxyz of the shortest rotation taking ``+x`` to each unit ``direction``."""
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    # q = (1 + x.d, x cross d) normalised; x cross d = (0, -d_z, d_y).
+    w = 1.0 + d[..., 0]
+    q = np.stack([w, np.zeros_like(w), -d[..., 2], d[..., 1]], -1)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    flip = n[..., 0] < 1e-9  # direction = -x: any half turn about an axis perpendicular to x
+    q = np.where(flip[..., None], np.array([0.0, 0.0, 0.0, 1.0]), q / np.maximum(n, 1e-12))
+    return q
+
+
+class _PoseCache:
+    """Skip pose assignments that changed less than a tolerance (fewer messages to every viewer)."""
+
+    def __init__(self, pos_tol_m: float = 2e-4, rot_tol: float = 2e-4) -> None:
+        self.pos_tol, self.rot_tol = pos_tol_m, rot_tol
+
+    def set(self, handle: viser.SceneNodeHandle, position: np.ndarray | None, wxyz: np.ndarray | None) -> None:
+        if position is not None and np.max(np.abs(handle.position - position)) > self.pos_tol:
+            handle.position = position
+        # q and -q are the same rotation.
+        if (
+            wxyz is not None
+            and min(np.max(np.abs(handle.wxyz - wxyz)), np.max(np.abs(handle.wxyz + wxyz))) > self.rot_tol
+        ):
+            handle.wxyz = wxyz
+
+
+class SnakeScene:
+    """Every scene node of the view, built once; :meth:`apply` poses them from one snapshot.
+
+    Args:
+        scene: ``server.scene`` of a :class:`viser.ViserServer`.
+        geometry: the robot description (fixes the segment count).
+    """
+
+    def __init__(self, scene: viser.SceneApi, geometry: SnakeGeometry) -> None:
+        self.scene = scene
+        self.geometry = geometry
+        self.robot_limits: JointLimitSet = robot_limit_set(geometry)
+        self.doll_limits: JointLimitSet = doll_limit_set(geometry)
+        self.screw_angles = np.zeros(geometry.segments)
+        """Integrated screw rotation per segment, radians (drawn, not a measurement)."""
+        self._cache = _PoseCache()
+        self._last_stamp: float | None = None
+        self._trail: list[np.ndarray] = []
+        self._trail_chunks: list[viser.LineSegmentsHandle] = []
+        self._trail_chunk_start = 0
+        self._terrain: str | None = "__unset__"
+        self._ray_warn = np.zeros(geometry.joints, dtype=bool)
+        self.doll_angles = np.zeros((geometry.joints, 2))
+        """Angles the doll is drawn at, radians."""
+        self.gizmos: list[viser.TransformControlsHandle] = []
+        self._build()
+
+    # ------------------------------------------------------------------------------------------------ building
+    def _build(self) -> None:
+        g, s = self.geometry, self.scene
+        n = g.segments
+        self.ground = s.add_grid(
+            "/ground",
+            width=40.0,
+            height=40.0,
+            plane="xy",
+            cell_size=0.25,
+            section_size=1.0,
+            cell_color=DEFAULT_TINT,
+            section_color=(80, 80, 90),
+            infinite_grid=True,
+            plane_color=DEFAULT_TINT,
+            plane_opacity=0.35,
+        )
+        screw = {h: meshes.screw_body_mesh(g, h) for h in (1, -1)}
+        front, rear = meshes.ujoint_half_mesh(g, 1), meshes.ujoint_half_mesh(g, -1)
+        self.robot_segments = []
+        self.robot_screws = []
+        self.ghost_segments = []
+        for i in range(n):
+            h = int(g.screw_handedness[i])
+            seg = s.add_frame(f"/robot/seg_{i}", show_axes=False)
+            self.robot_segments.append(seg)
+            self.robot_screws.append(
+                s.add_mesh_simple(f"/robot/seg_{i}/screw", screw[h].vertices, screw[h].faces, color=ROBOT_COLOR)
+            )
+            ghost = s.add_frame(f"/ghost/seg_{i}", show_axes=False)
+            self.ghost_segments.append(ghost)
+            s.add_mesh_simple(f"/ghost/seg_{i}/body", screw[h].vertices, screw[h].faces, color=GHOST_COLOR, opacity=0.3)
+            if i < n - 1:  # a joint behind this segment: this segment is its head side
+                s.add_mesh_simple(f"/robot/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=UJOINT_COLOR)
+                s.add_mesh_simple(
+                    f"/ghost/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=GHOST_COLOR, opacity=0.3
+                )
+            if i > 0:  # a joint in front: this segment is its tail side, it carries the cross
+                s.add_mesh_simple(f"/robot/seg_{i}/ujoint_front", front.vertices, front.faces, color=UJOINT_COLOR)
+                s.add_mesh_simple(
+                    f"/ghost/seg_{i}/ujoint_front", front.vertices, front.faces, color=GHOST_COLOR, opacity=0.3
+                )
+        cam = meshes.head_camera_mesh(g)
+        s.add_mesh_simple("/robot/seg_0/camera", cam.vertices, cam.faces, color=(30, 30, 35))
+
+        # Joint-limit cones, one frame per robot joint.
+        cone_len = 1.6 * g.screw_radius_m
+        robot_cone = meshes.limit_cone_mesh(self.robot_limits.boundary_directions(64), cone_len)
+        doll_cone = meshes.limit_cone_mesh(self.doll_limits.boundary_directions(64), cone_len * 0.97)
+        ray = meshes.ray_mesh(cone_len * 1.25, 0.004)
+        self.cone_frames, self.rays = [], []
+        for k in range(g.joints):
+            self.cone_frames.append(s.add_frame(f"/cones/joint_{k}", show_axes=False))
+            s.add_mesh_simple(
+                f"/cones/joint_{k}/robot",
+                robot_cone.vertices,
+                robot_cone.faces,
+                color=ROBOT_CONE_COLOR,
+                opacity=0.18,
+                side="double",
+            )
+            s.add_mesh_simple(
+                f"/cones/joint_{k}/doll",
+                doll_cone.vertices,
+                doll_cone.faces,
+                color=DOLL_CONE_COLOR,
+                opacity=0.25,
+                side="double",
+            )
+            self.rays.append(s.add_mesh_simple(f"/cones/joint_{k}/ray", ray.vertices, ray.faces, color=RAY_COLOR))
+
+        # The virtual doll: scaled meshes, one gizmo per U-joint on its head-side segment.
+        self.doll_root = s.add_frame("/doll/root", show_axes=False)
+        self.doll_segments = []
+        for i in range(n):
+            h = int(g.screw_handedness[i])
+            seg = s.add_frame(f"/doll/root/seg_{i}", show_axes=False)
+            self.doll_segments.append(seg)
+            s.add_mesh_simple(
+                f"/doll/root/seg_{i}/body", screw[h].vertices, screw[h].faces, color=DOLL_COLOR, scale=DOLL_SCALE
+            )
+            if i < n - 1:
+                s.add_mesh_simple(
+                    f"/doll/root/seg_{i}/ujoint_rear",
+                    rear.vertices,
+                    rear.faces,
+                    color=UJOINT_COLOR,
+                    scale=DOLL_SCALE,
+                )
+                self.gizmos.append(
+                    s.add_transform_controls(
+                        f"/doll/root/seg_{i}/gizmo",
+                        scale=0.22,
+                        disable_axes=True,
+                        disable_sliders=True,
+                        # Roll about the tail-side axis is not a U-joint motion: its ring is locked in the browser,
+                        # and the server drops any roll anyway (app.view.gizmo).
+                        rotation_limits=((0.0, 0.0), (-math.pi, math.pi), (-math.pi, math.pi)),
+                        position=(-g.half_pitch_m * DOLL_SCALE, 0.0, 0.0),
+                        depth_test=False,
+                    )
+                )
+            if i > 0:
+                s.add_mesh_simple(
+                    f"/doll/root/seg_{i}/ujoint_front",
+                    front.vertices,
+                    front.faces,
+                    color=UJOINT_COLOR,
+                    scale=DOLL_SCALE,
+                )
+
+        circle = meshes.unit_circle_segments(128)
+        self.prediction_circle = s.add_line_segments(
+            "/prediction/circle",
+            circle,
+            colors=PREDICTION_COLOR,
+            thickness=3.0,
+            thickness_units="screen",
+            visible=False,
+        )
+        icr = meshes.trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+        self.prediction_icr = s.add_mesh_simple(
+            "/prediction/icr", icr.vertices, icr.faces, color=PREDICTION_COLOR, visible=False
+        )
+        self.fitted_circle = s.add_line_segments(
+            "/prediction/fitted", circle, colors=FITTED_COLOR, thickness=2.0, thickness_units="screen", visible=False
+        )
+        s.add_frame("/trail", show_axes=False)
+
+    # ------------------------------------------------------------------------------------------------ posing
+    def apply(self, snapshot: Snapshot, doll_angles: np.ndarray | None = None, held: frozenset[int] = frozenset()):
+        """Pose every node from one snapshot (call inside ``server.atomic()``).
+
+        Args:
+            snapshot: the newest published snapshot.
+            doll_angles: ``(n - 1, 2)`` angles to draw the doll at (radians); ``None`` keeps the last.
+            held: doll joints being dragged right now; their gizmos are left to the operator's hand.
+        """
+        g = self.geometry
+        dt = 0.0 if self._last_stamp is None else float(np.clip(snapshot.stamp - self._last_stamp, 0.0, 0.25))
+        self._last_stamp = snapshot.stamp
+        pose = measured_pose(snapshot, g)
+        state = snapshot.state
+
+        # Screws turn with the measured speed, integrated over the time between the drawn snapshots.
+        if state is not None:
+            self.screw_angles = np.mod(self.screw_angles + np.asarray(state.screw_speeds) * dt, 2 * math.pi)
+        wxyz = wxyz_from_matrix(pose.rotations)
+        spin = rotation_x_wxyz(self.screw_angles)
+        for i in range(g.segments):
+            self._cache.set(self.robot_segments[i], pose.positions[i], wxyz[i])
+            self._cache.set(self.robot_screws[i], None, spin[i])
+
+        # Ghost: the commanded joint targets, rooted at the measured head pose.
+        ghost = chain_poses(snapshot.command.joint_targets, g, pose.rotations[0], pose.positions[0])
+        gw = wxyz_from_matrix(ghost.segment_rotations)
+        for i in range(g.segments):
+            self._cache.set(self.ghost_segments[i], ghost.segment_positions[i], gw[i])
+
+        # Cones at the measured joints; the ray is the measured joint direction in the joint frame.
+        q = np.asarray(state.joint_angles if state is not None else snapshot.command.joint_targets, dtype=float)
+        joint_pos = pose.positions[:-1] - g.half_pitch_m * pose.rotations[:-1, :, 0]
+        jw = wxyz[1:]
+        ray_w = rotation_between_x(joint_direction(q))
+        warn = (self.robot_limits.distance_to_boundary(q) < WARN_MARGIN_RAD) | (
+            JointLimitSet.distance_to_singularity(q) < WARN_MARGIN_RAD
+        )
+        for k in range(g.joints):
+            self._cache.set(self.cone_frames[k], joint_pos[k], jw[k])
+            self._cache.set(self.rays[k], None, ray_w[k])
+            if warn[k] != self._ray_warn[k]:
+                self.rays[k].color = RAY_WARN_COLOR if warn[k] else RAY_COLOR
+        self._ray_warn = warn
+
+        self._apply_doll(pose, doll_angles, held)
+        self._apply_prediction(snapshot, pose)
+        self._apply_trail(pose.positions[0])
+        if snapshot.terrain != self._terrain:
+            self._terrain = snapshot.terrain
+            tint = TERRAIN_TINTS.get(snapshot.terrain or "", DEFAULT_TINT)
+            self.ground.plane_color = tint
+            self.ground.cell_color = tuple(int(c * 0.7) for c in tint)
+
+    def _apply_doll(self, pose: RobotPose, doll_angles: np.ndarray | None, held: frozenset[int]) -> None:
+        g = self.geometry
+        head_x = pose.rotations[0][:, 0]
+        heading = math.atan2(head_x[1], head_x[0])
+        r = planar_pose_to_rotation(heading)
+        root = np.array([pose.positions[0][0], pose.positions[0][1], 0.0]) + r @ DOLL_OFFSET_HEAD_M
+        self._cache.set(self.doll_root, root, wxyz_from_matrix(r))
+        if doll_angles is not None:
+            self.doll_angles = np.asarray(doll_angles, dtype=float).copy()
+        doll = chain_poses(self.doll_angles, g, scale=DOLL_SCALE)
+        dw = wxyz_from_matrix(doll.segment_rotations)
+        for i in range(g.segments):
+            self._cache.set(self.doll_segments[i], doll.segment_positions[i], dw[i])
+        gizmo_w = joint_angles_to_gizmo_wxyz(self.doll_angles)
+        for k, gizmo in enumerate(self.gizmos):
+            if k not in held:
+                self._cache.set(gizmo, None, gizmo_w[k])
+
+    def _apply_prediction(self, snapshot: Snapshot, pose: RobotPose) -> None:
+        p = snapshot.predicted
+        head = pose.positions[0]
+        if p is not None and p.turning_radius_m is not None and p.icr_world is not None:
+            radius = abs(float(p.turning_radius_m))
+            self._set_circle(self.prediction_circle, np.asarray(p.icr_world, dtype=float), radius)
+            self._cache.set(self.prediction_icr, np.array([p.icr_world[0], p.icr_world[1], 0.01]), None)
+            if not self.prediction_icr.visible:
+                self.prediction_icr.visible = True
+        else:
+            self.prediction_circle.visible = False
+            self.prediction_icr.visible = False
+        fitted = snapshot.fitted_radius_m
+        if fitted is not None and math.isfinite(fitted) and abs(fitted) > 1e-3:
+            centre = getattr(snapshot, "fitted_center_world", None)
+            if centre is None:
+                centre = snapshot.extras.get("fitted_center")
+            if centre is None:
+                # Tangent to the head's path on the side of the measured (or predicted) turn.
+                side = 1.0
+                turn = snapshot.measured.turning_radius_m if snapshot.measured is not None else None
+                turn = turn if turn is not None else (p.turning_radius_m if p is not None else None)
+                if turn is not None and turn < 0:
+                    side = -1.0
+                left = pose.rotations[0][:, 1]
+                left = np.array([left[0], left[1]]) / max(float(np.hypot(left[0], left[1])), 1e-9)
+                centre = head[:2] + side * abs(fitted) * left
+            self._set_circle(self.fitted_circle, np.asarray(centre, dtype=float)[:2], abs(float(fitted)))
+        else:
+            self.fitted_circle.visible = False
+
+    def _set_circle(self, handle: viser.LineSegmentsHandle, centre: np.ndarray, radius: float) -> None:
+        self._cache.set(handle, np.array([centre[0], centre[1], 0.005]), None)
+        if abs(float(np.asarray(handle.scale).ravel()[0]) - radius) > 1e-4:
+            handle.scale = radius
+        if not handle.visible:
+            handle.visible = True
+
+    def _apply_trail(self, head: np.ndarray) -> None:
+        p = np.array([head[0], head[1], 0.003])
+        if self._trail and np.linalg.norm(p - self._trail[-1]) < TRAIL_STEP_M:
+            return
+        if self._trail and np.linalg.norm(p - self._trail[-1]) > 1.0:
+            self.clear_trail()  # a jump (simulator reset): start a new path
+        self._trail.append(p)
+        pts = self._trail[self._trail_chunk_start :]
+        if len(pts) < 2:
+            return
+        index = len(self._trail_chunks)
+        segs = np.stack([np.asarray(pts[:-1]), np.asarray(pts[1:])], axis=1)
+        if len(pts) - 1 >= TRAIL_CHUNK:  # seal this chunk, the next one starts at its last point
+            self._trail_chunk_start = len(self._trail) - 1
+            handle = self.scene.add_line_segments(f"/trail/chunk_{index}", segs, colors=TRAIL_COLOR, thickness=0.012)
+            self._trail_chunks.append(handle)
+            if len(self._trail_chunks) > TRAIL_MAX_CHUNKS:
+                self._trail_chunks.pop(0).remove()
+            self._live_trail(None)
+        else:
+            self._live_trail(segs)
+
+    def _live_trail(self, segs: np.ndarray | None) -> None:
+        name = "/trail/live"
+        if segs is None:
+            handle = self.scene.get_handle_by_name(name)
+            if handle is not None:
+                handle.remove()
+            return
+        self.scene.add_line_segments(name, segs, colors=TRAIL_COLOR, thickness=0.012)
+
+    def clear_trail(self) -> None:
+        """Forget the drawn path (the next head position starts a new one)."""
+        for handle in self._trail_chunks:
+            handle.remove()
+        self._trail_chunks.clear()
+        self._trail.clear()
+        self._trail_chunk_start = 0
+        self._live_trail(None)

@@ -1,0 +1,410 @@
+"""``ViewServer``: the viser page of the operator station.
+
+Threads and data flow:
+
+* The controller's tick calls :meth:`ViewServer._on_snapshot`, which only drops the snapshot into a one-slot
+  mailbox (latest wins) and sets an event: a slow browser can never delay a command.
+* The view's own thread (``arcsnake-view``) waits for a new snapshot, at most ``max_rate_hz`` times a second, and
+  applies it in one ``server.atomic()`` batch: robot, ghost, cones, doll, prediction, trail, readouts, plots.
+  Between frames it sleeps, so viser's sender thread always gets to run.
+* Browser events (GUI, gizmos) arrive as ``async def`` callbacks on viser's event loop; they record intent and call
+  controller intents, which take the controller's lock briefly and never wait on the network.
+
+Control: the page acts as one controller client (``client_id``); it takes the operator lease when a browser first
+asks for something and takes it again if it lapsed. When another client (the REST API) holds control, the browser
+that asked gets a notification saying who.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import viser
+
+from app.snapshot import Snapshot
+from kinematics import SnakeGeometry
+
+from . import meshes
+from .gizmo import clamp_gizmo, joint_angles_to_gizmo_wxyz
+from .gui import ControlPanel
+from .scene import SnakeScene, measured_pose
+
+log = logging.getLogger(__name__)
+
+try:  # the controller's errors; the view works without them against a stand-in source (tests, bench)
+    from app.leases import ControlError, LeaseConflict, LeaseError
+except ImportError:  # pragma: no cover - the controller always ships app.leases
+    ControlError = LeaseConflict = LeaseError = RuntimeError  # type: ignore[assignment,misc]
+
+DOLL_TOUCH_HOLD_S = 0.6
+"""After a gizmo drag ends, the doll keeps showing the operator's pose this long before mirroring the snapshot."""
+FOLLOW_OFFSET_M = np.array([-1.6, -1.6, 1.3])
+"""Initial follow-camera offset from the head, world frame, metres."""
+
+
+class ViewServer:
+    """The browser 3D view and panel, drawing the controller's snapshots and sending it intents.
+
+    Args:
+        controller: the :class:`app.controller.Controller` (or anything with the same subscription and intent API).
+        host: interface to bind; loopback by default.
+        port: HTTP/websocket port; 0 picks a free one (see :attr:`port` after :meth:`start`).
+        max_rate_hz: upper bound on scene updates per second (each is one atomic batch of the newest snapshot).
+        plot_rate_hz: live plot refresh rate.
+        client_id: the name the page uses for the operator lease.
+        geometry: the robot; defaults to ``controller.geometry``.
+    """
+
+    def __init__(
+        self,
+        controller: Any,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        max_rate_hz: float = 40.0,
+        plot_rate_hz: float = 12.0,
+        client_id: str = "viser-view",
+        geometry: SnakeGeometry | None = None,
+    ) -> None:
+        self.controller = controller
+        self.geometry: SnakeGeometry = geometry if geometry is not None else controller.geometry
+        self.host = host
+        self._requested_port = port
+        self.max_rate_hz = float(max_rate_hz)
+        self.plot_rate_hz = float(plot_rate_hz)
+        self.client_id = client_id
+        self.server: viser.ViserServer | None = None
+        self.scene: SnakeScene | None = None
+        self.panel: ControlPanel | None = None
+        self._token: str | None = None
+        self._token_lock = threading.Lock()
+        self._mailbox: Snapshot | None = None
+        self._mailbox_lock = threading.Lock()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._unsubscribe: Any = None
+        self._follow = True
+        self._last_follow_head: np.ndarray | None = None
+        self._held_joints: set[int] = set()
+        self._doll_touched_at = -math.inf
+        self._virtual_doll: np.ndarray | None = None
+        self._notified_alarms: dict[str, list[Any]] = {}
+        self.frames = 0
+        """Scene batches applied so far."""
+        self.frame_cpu_s: list[float] = []
+        """CPU seconds (thread time) of recent scene batches, for the benchmark (last 1000)."""
+        self._latest_drawn: Snapshot | None = None
+
+    # ------------------------------------------------------------------------------------------------ lifecycle
+    @property
+    def port(self) -> int:
+        """The port the server listens on (after :meth:`start`)."""
+        return self.server.get_port() if self.server is not None else self._requested_port
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        return f"http://{self.host}:{self.port}"
+
+    def start(self) -> None:
+        """Start the viser server, build the scene and panel, subscribe to snapshots and start the view thread."""
+        if self.server is not None:
+            return
+        server = viser.ViserServer(host=self.host, port=self._requested_port, verbose=False)
+        self.server = server
+        server.gui.configure_theme(show_share_button=False, control_width="medium", brand_color=(196, 120, 30))
+        server.gui.set_panel_label("ARCSnake operator station")
+        server.scene.set_up_direction("+z")
+        server.initial_camera.position = (-0.9, -1.3, 0.9)
+        server.initial_camera.look_at = (-0.3, 0.3, 0.0)
+        self.scene = SnakeScene(server.scene, self.geometry)
+        gaits: tuple[str, ...] = ()
+        try:
+            from app.modes import gait_names
+
+            gaits = tuple(gait_names())
+        except Exception:
+            gaits = ()
+        terrains_fn = getattr(self.controller, "terrains", None)
+        terrains = tuple(terrains_fn()) if callable(terrains_fn) else ()
+        self.panel = ControlPanel(server.gui, self, self.geometry.segments, gaits, terrains)
+        for k, gizmo in enumerate(self.scene.gizmos):
+            gizmo.on_update(self._gizmo_callback(k))
+        self._stop.clear()
+        self._unsubscribe = self.controller.subscribe(self._on_snapshot)
+        latest = self.controller.latest_snapshot()
+        if latest is not None:
+            self._on_snapshot(latest)
+        self._thread = threading.Thread(target=self._run, name="arcsnake-view", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Unsubscribe, stop the view thread, give the lease back and stop the viser server (idempotent)."""
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+            self._unsubscribe = None
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        with self._token_lock:
+            token, self._token = self._token, None
+        if token is not None:
+            with contextlib.suppress(Exception):
+                self.controller.release_lease(token)
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    # ------------------------------------------------------------------------------------------------ snapshots
+    def _on_snapshot(self, snapshot: Snapshot) -> None:
+        """Called on the control tick: keep only the newest snapshot, wake the view thread. Never blocks."""
+        with self._mailbox_lock:
+            self._mailbox = snapshot
+        self._wake.set()
+
+    def _take(self) -> Snapshot | None:
+        with self._mailbox_lock:
+            snapshot, self._mailbox = self._mailbox, None
+        return snapshot
+
+    def _run(self) -> None:
+        period = 1.0 / self.max_rate_hz
+        plot_period = 1.0 / self.plot_rate_hz
+        next_plot = 0.0
+        while not self._stop.is_set():
+            self._wake.wait(timeout=0.5)
+            self._wake.clear()
+            if self._stop.is_set():
+                break
+            snapshot = self._take()
+            if snapshot is None:
+                continue
+            start = time.monotonic()
+            cpu0 = time.thread_time()
+            try:
+                plot_due = start >= next_plot
+                if plot_due:
+                    next_plot = start + plot_period
+                self.draw(snapshot, plot_due=plot_due)
+            except Exception:  # a drawing bug must not kill the view
+                log.exception("view frame failed")
+            self.frame_cpu_s.append(time.thread_time() - cpu0)
+            if len(self.frame_cpu_s) > 1000:
+                del self.frame_cpu_s[:500]
+            # Coalesce: never more than max_rate_hz batches; sleeping here also lets viser's sender run.
+            rest = period - (time.monotonic() - start)
+            if rest > 0:
+                self._stop.wait(rest)
+
+    def draw(self, snapshot: Snapshot, *, plot_due: bool = True) -> None:
+        """Apply one snapshot to the scene and panel in one atomic batch (the view thread calls this)."""
+        assert self.server is not None and self.scene is not None and self.panel is not None
+        doll = self._doll_angles_for(snapshot)
+        with self.server.atomic():
+            self.scene.apply(snapshot, doll, frozenset(self._held_joints))
+            self.panel.update(snapshot, plot_due)
+            self._follow_cameras()
+        self._alarms(snapshot)
+        self._latest_drawn = snapshot
+        self.frames += 1
+
+    def _doll_angles_for(self, snapshot: Snapshot) -> np.ndarray:
+        """What the doll shows: the operator's pose while (and just after) a drag, else the snapshot's doll
+        angles (the physical doll, or the virtual doll's last input), else the robot's commanded pose."""
+        touched = self._held_joints or time.monotonic() - self._doll_touched_at < DOLL_TOUCH_HOLD_S
+        if touched and self._virtual_doll is not None:
+            return self._virtual_doll
+        assert self.scene is not None
+        if snapshot.doll_angles is not None:
+            q = np.asarray(snapshot.doll_angles, dtype=float)
+        else:
+            q = self.scene.doll_limits.project(np.asarray(snapshot.command.joint_targets, dtype=float))
+        self._virtual_doll = q.copy()
+        return q
+
+    # ------------------------------------------------------------------------------------------------ cameras
+    def set_follow(self, on: bool) -> None:
+        """Turn the follow camera on or off for every viewer."""
+        self._follow = on
+        self._last_follow_head = None
+
+    def _head(self) -> tuple[np.ndarray, np.ndarray] | None:
+        if self._latest_drawn is None:
+            return None
+        pose = measured_pose(self._latest_drawn, self.geometry)
+        return pose.positions[0], pose.rotations[0]
+
+    def _follow_cameras(self) -> None:
+        """Move every viewer's camera with the head (keeping each viewer's own orbit offset)."""
+        if not self._follow or self.server is None or self.scene is None:
+            return
+        head = self.scene.robot_segments[0].position.copy()
+        last = self._last_follow_head
+        if last is not None and np.linalg.norm(head - last) < 0.005:
+            return
+        self._last_follow_head = head
+        if last is None:
+            return
+        delta = head - last
+        for client in self.server.get_clients().values():
+            cam = client.camera
+            cam.look_at = np.asarray(cam.look_at) + delta
+            cam.position = np.asarray(cam.position) + delta
+
+    def head_camera(self, client: viser.ClientHandle | None) -> None:
+        """Put ``client``'s camera at the head camera's viewpoint, looking forward along the head's ``+x``."""
+        head = self._head()
+        if client is None or head is None:
+            return
+        position, rotation = head
+        eye = position + rotation @ meshes.head_camera_offset_m(self.geometry)
+        self.set_follow(False)
+        if self.panel is not None:
+            self.panel.follow.value = False
+        client.camera.up_direction = rotation[:, 2]
+        client.camera.position = eye
+        client.camera.look_at = eye + rotation[:, 0]
+        client.camera.fov = math.radians(70.0)
+
+    # ------------------------------------------------------------------------------------------------ intents
+    def _notify(self, client: viser.ClientHandle | None, title: str, body: str, color: str = "red") -> None:
+        if client is not None:
+            client.add_notification(title, body, auto_close_seconds=6.0, color=color)  # type: ignore[arg-type]
+
+    def _with_lease(self, client: viser.ClientHandle | None, action: str, fn: Any) -> bool:
+        """Run ``fn(token)`` holding the operator lease (taking it, or taking it again once if it lapsed)."""
+        for attempt in range(2):
+            with self._token_lock:
+                if self._token is None:
+                    try:
+                        self._token = self.controller.acquire_lease(self.client_id)
+                    except ControlError as exc:
+                        self._notify(client, f"{action}: no control", str(exc))
+                        return False
+                token = self._token
+            try:
+                fn(token)
+                return True
+            except LeaseError:
+                with self._token_lock:
+                    if self._token == token:
+                        self._token = None
+                if attempt == 1:
+                    raise
+            except ControlError as exc:
+                self._notify(client, f"{action} refused", str(exc))
+                return False
+        return False
+
+    def estop(self) -> None:
+        """Latch the e-stop (no lease needed)."""
+        self.controller.estop()
+
+    def reset_estop(self, client: viser.ClientHandle | None) -> None:
+        """Clear the e-stop."""
+        if self._with_lease(client, "Reset e-stop", lambda t: self.controller.reset_estop(t)):
+            self._notify(client, "E-stop reset", "the drive stays released until you hold it again", "green")
+
+    def drive_heartbeat(self, client: viser.ClientHandle | None) -> None:
+        """One hold-to-run heartbeat: drive with the panel's speed and shape."""
+        assert self.panel is not None
+        p = self.panel
+        radius = None if p.straight.value else float(p.radius.value)
+        self._with_lease(
+            client,
+            "Drive",
+            lambda t: self.controller.set_drive(
+                float(p.speed.value), radius, float(p.theta_m.value), float(p.steering.value), token=t
+            ),
+        )
+
+    def release_drive(self, client: viser.ClientHandle | None) -> None:
+        """The drive button was let go."""
+        self._with_lease(client, "Release drive", lambda t: self.controller.release_drive(t))
+
+    def mode_changed(self, client: viser.ClientHandle | None) -> None:
+        """The mode or one of its parameters changed in the panel."""
+        assert self.panel is not None
+        if self.panel.drive_held:
+            return  # the next heartbeat carries the new shape
+        mode = str(self.panel.mode.value)
+        params = self.panel.mode_params() if mode != "hold" else {}
+        self._with_lease(client, f"Mode {mode}", lambda t: self.controller.set_mode(mode, params, t))
+
+    def set_terrain(self, name: str, client: viser.ClientHandle | None) -> None:
+        """Simulator terrain."""
+        self._with_lease(client, "Terrain", lambda t: self.controller.set_terrain(name, t))
+
+    def sim_reset(self, client: viser.ClientHandle | None) -> None:
+        """Put the simulated robot back at the start."""
+        if self._with_lease(client, "Reset simulation", lambda t: self.controller.sim_reset(t)) and self.scene:
+            self.scene.clear_trail()
+
+    # ------------------------------------------------------------------------------------------------ the doll
+    def _gizmo_callback(self, k: int) -> Any:
+        async def on_gizmo(event: viser.TransformControlsEvent) -> None:
+            self._on_gizmo(k, event)
+
+        return on_gizmo
+
+    def _on_gizmo(self, k: int, event: viser.TransformControlsEvent) -> None:
+        """A drag on doll joint ``k``: clamp into the doll's limits, send it as virtual puppet input (mask = k)."""
+        assert self.scene is not None
+        phase = event.phase
+        if phase == "start":
+            self._held_joints.add(k)
+            if self._virtual_doll is None:
+                self._virtual_doll = np.array(self.scene.doll_angles, dtype=float)
+        q_k, snapped = clamp_gizmo(np.asarray(event.target.wxyz, dtype=float), self.scene.doll_limits)
+        doll = np.array(self._virtual_doll if self._virtual_doll is not None else self.scene.doll_angles, dtype=float)
+        doll[k] = q_k
+        self._virtual_doll = doll
+        self._doll_touched_at = time.monotonic()
+        mask = np.zeros(self.geometry.joints, dtype=bool)
+        mask[k] = True
+        self._with_lease(
+            event.client,
+            "Doll",
+            lambda t: self.controller.set_puppet_joints(doll.copy(), mask, source="virtual", token=t),
+        )
+        if phase == "end":
+            self._held_joints.discard(k)
+            # Snap the gizmo to the clamped pose (the browser may have turned it past the limit or rolled it).
+            event.target.wxyz = snapped
+            latest = self._latest_drawn
+            if latest is not None and latest.mode != "puppet":
+                self._notify(
+                    event.client, "Doll moved", "select mode 'puppet' to drive the robot's joints with the doll", "blue"
+                )
+
+    def doll_gizmo_wxyz(self) -> np.ndarray:
+        """``(n - 1, 4)`` gizmo quaternions of the doll as drawn (for tests)."""
+        assert self.scene is not None
+        return joint_angles_to_gizmo_wxyz(self.scene.doll_angles)
+
+    # ------------------------------------------------------------------------------------------------ alarms
+    def _alarms(self, snapshot: Snapshot) -> None:
+        if self.server is None:
+            return
+        active = {a.code: a for a in snapshot.alarms}
+        for code in list(self._notified_alarms):
+            if code not in active:
+                for handle in self._notified_alarms.pop(code):
+                    handle.remove()
+        for code, alarm in active.items():
+            if code in self._notified_alarms:
+                continue
+            color = {"info": "blue", "warning": "yellow", "error": "red"}.get(alarm.severity, "yellow")
+            self._notified_alarms[code] = [
+                client.add_notification(f"{alarm.severity}: {code}", alarm.message, color=color)  # type: ignore[arg-type]
+                for client in self.server.get_clients().values()
+            ]
