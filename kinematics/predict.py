@@ -90,6 +90,29 @@ def regime_wishes(
     raise ValueError(f"regime must be 'screw' or 'wheel', got {regime!r}")
 
 
+def _ground_shape(q: np.ndarray, half_pitch_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Planar centres ``(n, 2)``, unit planar axes ``(n, 2)`` and horizontal axis length ``(n,)`` in the head frame.
+
+    A planar pose (every pitch zero, the common case on the control tick) takes a closed form that is several
+    times cheaper than 3D forward kinematics and equal to it (``tests/test_kinematics_predict.py`` checks both).
+    """
+    n = q.shape[0] + 1
+    if not q[:, 0].any():
+        heading = np.zeros(n)
+        np.cumsum(-q[:, 1], out=heading[1:])  # positive yaw turns the head side left of the tail side
+        axes = np.empty((n, 2))
+        axes[:, 0] = np.cos(heading)
+        axes[:, 1] = np.sin(heading)
+        positions = np.zeros((n, 2))
+        np.cumsum(-half_pitch_m * (axes[:-1] + axes[1:]), axis=0, out=positions[1:])
+        return positions, axes, np.ones(n)
+    poses = forward_kinematics(q, half_pitch_m)
+    axes3 = poses.segment_rotations[:, :, 0]
+    horizontal = np.hypot(axes3[:, 0], axes3[:, 1])
+    axes = axes3[:, :2] / np.maximum(horizontal, 1e-9)[:, None]
+    return poses.segment_positions[:, :2], axes, horizontal
+
+
 def predict_motion(
     geometry: SnakeGeometry,
     joint_angles: npt.ArrayLike,
@@ -125,11 +148,7 @@ def predict_motion(
         raise ValueError(f"joint_angles must have shape ({n - 1}, 2) for {n} segments, got {q.shape}")
     if w.shape != (n,):
         raise ValueError(f"screw_speeds must have shape ({n},), got {w.shape}")
-    poses = forward_kinematics(q, geometry.half_pitch_m)
-    positions = poses.segment_positions[:, :2]
-    axes3 = poses.segment_rotations[:, :, 0]
-    horizontal = np.hypot(axes3[:, 0], axes3[:, 1])
-    axes = axes3[:, :2] / np.maximum(horizontal, 1e-9)[:, None]
+    positions, axes, horizontal = _ground_shape(q, geometry.half_pitch_m)
     desired_a, desired_n, weight_a, weight_n = regime_wishes(geometry, w, regime, np.asarray(slip, dtype=float))
     # A segment standing on end has no footprint to push with; it fades out with its horizontal projection.
     footprint = horizontal if contact is None else horizontal * np.asarray(contact, dtype=float)
