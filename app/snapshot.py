@@ -78,6 +78,14 @@ class Snapshot:
         backend: name of the robot backend.
         terrain: terrain name in simulation, else ``None``.
         lease_holder: id of the client holding control, or ``None``.
+        extras: free-form additions (kept for compatibility; prefer a typed field).
+        transition: a mode change is moving the joints to the new mode's pose (screws held at rest meanwhile).
+        fitted_center_world: ``(2,)`` world centre of the fitted trajectory circle, metres, or ``None``.
+        telemetry_age_s: seconds since the newest telemetry arrived (controller clock), ``None`` without any.
+        segment_positions_world: ``(n, 3)`` world positions of the segment centres where known, else ``None``.
+        command_sent: the command went to the bridge (``False`` before the first telemetry: nothing to hold).
+        rate_hz: the control tick rate, Hz.
+        doll_source: where the latest puppet angles came from (``"virtual"``, ``"api"``, ``"doll"``) or ``None``.
     """
 
     seq: int
@@ -98,3 +106,10 @@ class Snapshot:
     terrain: str | None = None
     lease_holder: str | None = None
     extras: dict[str, object] = field(default_factory=dict)
+    transition: bool = False
+    fitted_center_world: np.ndarray | None = None
+    telemetry_age_s: float | None = None
+    segment_positions_world: np.ndarray | None = None
+    command_sent: bool = True
+    rate_hz: float = 75.0
+    doll_source: str | None = None
