@@ -5,11 +5,13 @@ surfaces for theta_m = 100/120/140/160 deg. For each surface we fit, by bounded 
 own steady M-configuration speed (the same BodyModel the backend steps):
 
 * ``rolling_radius_m`` (effective rolling radius of the bladed shell),
-* ``axial_weight`` (axial sliding resistance relative to the rolling stiffness ``normal_weight = 1``),
-* ``fight_exponent`` (shape of the traction curve against the neighbours' fight),
+* ``fight_gain`` and ``fight_exponent`` (the traction curve against the neighbours' fight),
 * ``rolling_resistance`` (sets the lever arm the inner core needs; only for the surfaces that collapse at 160 deg;
   tile and concrete keep an estimate of 0.05).
 
+``axial_weight`` is fixed at 0.005: the screws slide nearly freely along their axes relative to how stiffly they
+roll (the paper's M-configuration model); at 0.02 the 4-segment zig-zag turning in place already circles about a
+point 1 cm off its centre.
 The other parameters (nut efficiency of gravel and grass, friction coefficients) are estimates in terrains.toml.
 
 Usage: ``python bench/sim_fit_terrains.py`` (fit; needs scipy, not a runtime dependency) or
@@ -45,6 +47,7 @@ TABLE_III = {
 }
 ANGLES_DEG = (100.0, 120.0, 140.0, 160.0)
 SPEED_FRACTION = 0.3  # Table III: screws at 30 % of their maximum speed
+AXIAL_WEIGHT = 0.005  # fixed, see the module docstring
 COLLAPSING = {"forest_floor", "grass", "gravel"}
 
 
@@ -67,7 +70,7 @@ def fit(name: str) -> tuple[dict[str, float], list[float]]:
     collapse = name in COLLAPSING
 
     def terrain_for(x: np.ndarray):
-        kw = {"rolling_radius_m": x[0], "axial_weight": x[1], "fight_exponent": x[2]}
+        kw = {"rolling_radius_m": x[0], "fight_gain": x[1], "fight_exponent": x[2], "axial_weight": AXIAL_WEIGHT}
         if collapse:
             kw["rolling_resistance"] = x[3]
         return replace(base, **kw)
@@ -77,11 +80,11 @@ def fit(name: str) -> tuple[dict[str, float], list[float]]:
         return np.array([m_config_speed(model, a) for a in ANGLES_DEG])
 
     lo = [0.05, 0.0, 0.5] + ([0.3] if collapse else [])
-    hi = [0.15, 3.0, 12.0] + ([1.5] if collapse else [])
+    hi = [0.15, 1.5, 6.0] + ([1.5] if collapse else [])
     best, cost = None, math.inf
     # multi-start: the traction curve makes the cost non-convex; the leverage ramp is piecewise linear, so its
     # parameter also starts from a grid that brackets the 160 deg cell.
-    for p0 in (1.5, 3.0, 6.0, 10.0):
+    for p0 in (1.0, 2.0, 4.0):
         for crr0 in (0.75, 0.8, 0.85, 0.9) if collapse else (None,):
             x0 = [0.09, 0.3, p0] + ([crr0] if collapse else [])
             res = least_squares(lambda x: speeds(x) - target, x0, bounds=(lo, hi), diff_step=1e-3)
@@ -89,7 +92,7 @@ def fit(name: str) -> tuple[dict[str, float], list[float]]:
             if worst < cost:
                 best, cost = res.x, worst
     got = speeds(best)
-    params = {"rolling_radius_m": best[0], "axial_weight": best[1], "fight_exponent": best[2]}
+    params = {"rolling_radius_m": best[0], "fight_gain": best[1], "fight_exponent": best[2]}
     if collapse:
         params["rolling_resistance"] = best[3]
     return params, list(got)

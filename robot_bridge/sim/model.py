@@ -15,12 +15,15 @@ Each :meth:`BodyModel.step`:
    Tipping over a support edge is not modelled.
 4. **Wishes** per touching segment (:mod:`robot_bridge.sim.terrain`): a nut wish along the axis, a wheel wish
    along the normal. The wheel wish is scaled by
-   * the **traction** ``tau_i = (1 - s0) clip(1 - f_i^p, 0, 1)``, where the *fight* ``f_i = mean_j (1 - cos)`` of
-     the angle between segment ``i``'s rolling drive ``-w_i n_i`` and its touching neighbours'. Neighbours that
-     roll the same way (M-configuration, small angles) barely fight; steep zig-zags fight harder (they must slide
-     each other axially); neighbours that roll at right angles or against each other (tunneling's counter-rotating
-     screws, ``w_i = h_i w``) cancel each other's rolling completely: the paper's "alternating handedness cancels
-     the wheel-like propulsion" (Sec. III-A).
+   * the **traction** ``tau_i = (1 - s0) clip(1 - k f_i^p, 0, 1)``, where the *fight* ``f_i`` is the mean over
+     touching neighbours that roll the same way (drives less than 90 deg apart) of ``(1 - cos)`` of the angle
+     between segment ``i``'s rolling drive ``-w_i n_i`` and theirs, times the weaker drive's share of the
+     stronger. The M-configuration's zig-zag fights harder the steeper it is: its screws must push each other
+     sideways along their axes (the paper's "the screws fight one another", Sec. IV-C).
+   * the **lock** (screw-propellable media only): where the thread engages the medium, neighbours that roll
+     against each other (drives 90 deg or more apart: tunneling's counter-rotating screws, ``w_i = h_i w``)
+     cancel each other's rolling, in proportion to the weaker one's share: the paper's "alternating handedness
+     cancels the wheel-like propulsion" (Sec. III-A). On rigid ground they roll freely (turning in place).
    * the **leverage** ``lambda_i = clip((arm_i / (c_rr r_eff) - 1) / band, 0, 1)``: the shell's drive reaction
      torque on the inner core must be held by the neighbours resting on the ground off the segment's axis.
      ``arm_i`` is the mean distance of the touching neighbours' centres from segment ``i``'s axis line (``l sin d``
@@ -49,6 +52,16 @@ from .config import SimConfig
 from .terrain import Terrain
 
 GRAVITY_M_S2 = 9.81
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (``np.cross`` costs ~15 us of dispatch)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _clip(x: np.ndarray | float, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """``np.clip`` without its dispatch overhead (a few microseconds per call adds up at 75 Hz x n)."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 @dataclass
@@ -133,6 +146,7 @@ class BodyModel:
         self.compliant_rates = np.zeros(n - 1)
         self._normal_h = np.array([0.0, 0.0, 1.0])
         self.support = self._support(self.q)
+        self._world: tuple[np.ndarray, np.ndarray] | None = None
         self.forces = Forces(np.zeros((n, 2)), np.zeros(n), np.zeros(n), self.support.contact.astype(float),
                              np.zeros(n), np.zeros(n))
         self.joint_accel = np.zeros((n - 1, 2))
@@ -140,7 +154,7 @@ class BodyModel:
     def clip_limits(self, q: np.ndarray) -> np.ndarray:
         """Project ``(..., n - 1, 2)`` joint angles into the robot's range (box, or ellipse by radial scaling)."""
         if not self._ellipse:
-            return np.clip(q, self._lo, self._hi)
+            return _clip(q, self._lo, self._hi)
         centre, half = (self._lo + self._hi) / 2, (self._hi - self._lo) / 2
         u = (q - centre) / half
         r = np.sqrt((u * u).sum(-1, keepdims=True))
@@ -168,19 +182,19 @@ class BodyModel:
         jc = cfg.joint
         # 1. screws
         a_s = cfg.screw.max_accel_rad_s2 * dt
-        self.w = self.w + np.clip(screw_targets - self.w, -a_s, a_s)
+        self.w = self.w + _clip(screw_targets - self.w, -a_s, a_s)
         # 2. joints (per axis)
         q_prev, qd_prev = self.q, self.qd
         target = self.clip_limits(np.asarray(joint_targets, dtype=float))
         err = target - q_prev
-        v_des = np.clip(jc.position_gain_1_s * err, -jc.max_rate_rad_s, jc.max_rate_rad_s)
+        v_des = _clip(jc.position_gain_1_s * err, -jc.max_rate_rad_s, jc.max_rate_rad_s)
         brake = np.sqrt(2.0 * jc.max_accel_rad_s2 * np.abs(err))  # stop at the target without overshoot
-        v_des = np.clip(v_des, -brake, brake)
+        v_des = _clip(v_des, -brake, brake)
         a_j = jc.max_accel_rad_s2 * dt
-        qd = qd_prev + np.clip(v_des - qd_prev, -a_j, a_j)
+        qd = qd_prev + _clip(v_des - qd_prev, -a_j, a_j)
         comp = np.asarray(compliant, dtype=bool) & ~frozen_joints
         # compliant pitch relaxes towards lying flat (on flat ground) at the restoring rate
-        qd[comp, PITCH] = np.clip(-q_prev[comp, PITCH] / jc.compliant_restore_time_s * 4.0,
+        qd[comp, PITCH] = _clip(-q_prev[comp, PITCH] / jc.compliant_restore_time_s * 4.0,
                                   -jc.max_rate_rad_s, jc.max_rate_rad_s)
         qd[comp, YAW] = 0.0  # solved below
         qd[frozen_joints] = 0.0
@@ -222,7 +236,7 @@ class BodyModel:
         twist = sol.twist if total > 0 else np.zeros(3)
         if idx.size:
             rates = restore[idx] + (sol.extra_rates if total > 0 else 0.0)
-            qd[idx, YAW] = np.clip(rates, -jc.max_rate_rad_s, jc.max_rate_rad_s)
+            qd[idx, YAW] = _clip(rates, -jc.max_rate_rad_s, jc.max_rate_rad_s)
             q[idx, YAW] = q_prev[idx, YAW] + qd[idx, YAW] * dt
             q = self.clip_limits(q)
         # 6. integrate the world pose (midpoint heading)
@@ -236,6 +250,7 @@ class BodyModel:
         self.qd = (q - q_prev) / dt
         self.q = q
         self.support = sup
+        self._world = None
         vel = sol.segment_velocities
         va = (vel * ax).sum(-1)
         vn = (vel * nrm).sum(-1)
@@ -250,20 +265,32 @@ class BodyModel:
         n = self.n
         drive = -w[:, None] * nrm  # rolling drive directions (unnormalised)
         mag = np.hypot(drive[:, 0], drive[:, 1])
-        spinning = mag > 1e-6
         unit = drive / np.maximum(mag, 1e-12)[:, None]
         cos_next = (unit[:-1] * unit[1:]).sum(-1)  # (n-1,) between i and i+1
-        cos_next = np.where(spinning[:-1] & spinning[1:], cos_next, 1.0)  # a still neighbour does not fight
-        link = contact[:-1] & contact[1:]  # both touch
-        lw = link.astype(float)
+        # a weakly spinning neighbour fights (or locks) in proportion to its share of the pair's drive
+        share_next = np.minimum(mag[:-1], mag[1:]) / np.maximum(np.maximum(mag[:-1], mag[1:]), 1e-12)
+        lw = (contact[:-1] & contact[1:]).astype(float)  # both touch
+        co = lw * (cos_next > 0.0)  # co-rolling pairs: they fight through the angle between their drives
+        fight_pair = co * (1.0 - cos_next) * share_next
         fight_sum = np.zeros(n)
+        co_count = np.zeros(n)
+        fight_sum[:-1] += fight_pair
+        fight_sum[1:] += fight_pair
+        co_count[:-1] += co
+        co_count[1:] += co
+        fight = fight_sum / np.maximum(co_count, 1.0)
+        traction = (1.0 - tr.base_slip) * _clip(1.0 - tr.fight_gain * fight**tr.fight_exponent, 0.0, 1.0)
+        if tr.propellable:
+            # where the thread engages the medium, neighbours rolling against each other (drives more than
+            # 90 deg apart: tunneling's counter-rotating screws) lock each other's rolling (Sec. III-A)
+            lock_pair = lw * (cos_next <= 0.0) * share_next
+            lock = np.zeros(n)
+            lock[:-1] = np.maximum(lock[:-1], lock_pair)
+            lock[1:] = np.maximum(lock[1:], lock_pair)
+            traction = traction * (1.0 - lock)
         count = np.zeros(n)
-        fight_sum[:-1] += lw * (1.0 - cos_next)
-        fight_sum[1:] += lw * (1.0 - cos_next)
         count[:-1] += lw
         count[1:] += lw
-        fight = fight_sum / np.maximum(count, 1.0)
-        traction = (1.0 - tr.base_slip) * np.clip(1.0 - fight**tr.fight_exponent, 0.0, 1.0)
         # lever arm: distance of the touching neighbours' centres from the segment's axis line
         diff = p2[1:] - p2[:-1]  # (n-1, 2) from i to i+1
         arm_sum = np.zeros(n)
@@ -271,7 +298,7 @@ class BodyModel:
         arm_sum[1:] += lw * np.abs((nrm[1:] * diff).sum(-1))
         arm = arm_sum / np.maximum(count, 1.0)
         need = tr.rolling_resistance * tr.rolling_radius_m
-        leverage = np.clip((arm / need - 1.0) / self.config.leverage_band, 0.0, 1.0) if need > 0 else np.ones(n)
+        leverage = _clip((arm / need - 1.0) / self.config.leverage_band, 0.0, 1.0) if need > 0 else np.ones(n)
         return traction, leverage
 
     def _support(self, q: np.ndarray) -> Support:
@@ -288,16 +315,16 @@ class BodyModel:
             normal = self._normal_h
             for _ in range(2):
                 m = ups[contact].sum(0)
-                norm = float(np.linalg.norm(m))
+                norm = math.sqrt(float(m @ m))
                 normal = m / norm if norm > 1e-9 else normal
                 heights = pos_h @ normal
                 contact = heights - heights.min() < tol
         self._normal_h = normal
         ex = np.array([1.0, 0.0, 0.0])
         xb = ex - normal[0] * normal
-        nx = float(np.linalg.norm(xb))
-        xb = xb / nx if nx > 1e-6 else np.cross(np.array([0.0, 1.0, 0.0]), normal)
-        yb = np.cross(normal, xb)
+        nx = math.sqrt(float(xb @ xb))
+        xb = xb / nx if nx > 1e-6 else _cross(np.array([0.0, 1.0, 0.0]), normal)
+        yb = _cross(normal, xb)
         rot_b_h = np.stack([xb, yb, normal])  # rows: B axes in H, so R_B_H maps H vectors into B
         pos_b = pos_h @ rot_b_h.T
         rot_b = rot_b_h @ rot_h
@@ -312,7 +339,9 @@ class BodyModel:
 
     # ------------------------------------------------------------------------------------------- outputs
     def world_poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(positions (n, 3), rotations (n, 3, 3))`` of the segments in the world frame."""
+        """``(positions (n, 3), rotations (n, 3, 3))`` of the segments in the world frame (cached per step)."""
+        if self._world is not None:
+            return self._world
         x, y, psi = self.pose
         c, s = math.cos(psi), math.sin(psi)
         rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -321,7 +350,8 @@ class BodyModel:
         pos[:, 0] += x
         pos[:, 1] += y
         pos[:, 2] += sup.height_head_m
-        return pos, rz @ sup.rotations_b
+        self._world = (pos, rz @ sup.rotations_b)
+        return self._world
 
     def gravity_torques(self) -> np.ndarray:
         """``(n - 1, 2)`` torque each joint axis holds against gravity, N m (``[pitch, yaw]``).
@@ -331,6 +361,8 @@ class BodyModel:
         """
         sup = self.support
         n = self.n
+        if sup.contact.all():
+            return np.zeros((n - 1, 2))
         m_seg = self.geometry.mass_kg / n  # Table I: 6.1 kg over n segments
         pos = sup.positions_b
         joints = sup.joints_b

@@ -24,32 +24,26 @@ import numpy as np
 from kinematics import SnakeGeometry
 
 from .config import SimConfig
-from .model import GRAVITY_M_S2, BodyModel
+from .model import GRAVITY_M_S2, BodyModel, _clip
 
 
 def quat_wxyz_from_matrix(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternions ``(..., 4)`` (w, x, y, z, ``w >= 0``) from rotation matrices ``(..., 3, 3)``."""
+    """Unit quaternions ``(..., 4)`` (w, x, y, z, ``w >= 0``) from rotation matrices ``(..., 3, 3)``.
+
+    The magnitudes come from the diagonal, the signs of x, y, z from the antisymmetric part (``copysign`` method);
+    accurate to ~1e-8 for proper rotations and branch-free, hence cheap over segments.
+    """
     r = np.asarray(rot, dtype=float)
     m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
-    # Shepperd-style: take the largest of the four squared components for stability, vectorised.
-    t = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
-    k = np.argmax(t, -1)
-    s = np.sqrt(np.maximum(np.take_along_axis(t, k[..., None], -1)[..., 0], 1e-12)) * 2.0
     q = np.empty((*r.shape[:-2], 4))
-    w_ = (r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1])
-    x_ = (r[..., 0, 1] + r[..., 1, 0], r[..., 0, 2] + r[..., 2, 0])
-    y_ = r[..., 1, 2] + r[..., 2, 1]
-    cand = np.stack(
-        [
-            np.stack([s / 4, w_[0] / s, w_[1] / s, w_[2] / s], -1),
-            np.stack([w_[0] / s, s / 4, x_[0] / s, x_[1] / s], -1),
-            np.stack([w_[1] / s, x_[0] / s, s / 4, y_ / s], -1),
-            np.stack([w_[2] / s, x_[1] / s, y_ / s, s / 4], -1),
-        ],
-        -2,
-    )
-    q = np.take_along_axis(cand, k[..., None, None], -2)[..., 0, :]
-    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
+    q[..., 0] = 1.0 + m00 + m11 + m22
+    q[..., 1] = 1.0 + m00 - m11 - m22
+    q[..., 2] = 1.0 - m00 + m11 - m22
+    q[..., 3] = 1.0 - m00 - m11 + m22
+    q = 0.5 * np.sqrt(np.maximum(q, 0.0))
+    q[..., 1] = np.copysign(q[..., 1], r[..., 2, 1] - r[..., 1, 2])
+    q[..., 2] = np.copysign(q[..., 2], r[..., 0, 2] - r[..., 2, 0])
+    q[..., 3] = np.copysign(q[..., 3], r[..., 1, 0] - r[..., 0, 1])
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
@@ -92,13 +86,12 @@ class SensorModel:
         cfg = self.config
         tr = body.terrain
         f = body.forces
-        m_seg = self.geometry.mass_kg / self.geometry.segments
         normal_load = f.load / max(float(f.load.sum()), 1e-9) * self.geometry.mass_kg * GRAVITY_M_S2  # N
         # Traction the shell transmits: the speed mismatch in each direction saturates at mu * N (a stiff
         # friction law, 5 cm/s of mismatch to saturate), rolling along the normal, pushing along the axis.
         sat = tr.friction_coefficient * normal_load
-        f_n = sat * np.clip(f.normal_error / 0.05, -1.0, 1.0) * (tr.normal_weight > 0)
-        f_a = sat * np.clip(f.axial_error / 0.05, -1.0, 1.0) * (tr.axial_weight > 0)
+        f_n = sat * _clip(f.normal_error / 0.05, -1.0, 1.0) * (tr.normal_weight > 0)
+        f_a = sat * _clip(f.axial_error / 0.05, -1.0, 1.0) * (tr.axial_weight > 0)
         spin = np.sign(body.w)
         lead = self.geometry.screw_lead_m / (2.0 * math.pi)
         torque = (
@@ -111,7 +104,6 @@ class SensorModel:
         jc = cfg.joint
         hold = body.gravity_torques() + jc.inertia_kg_m2 * body.joint_accel
         joint = np.sign(hold) * jc.no_load_current_a + hold / jc.continuous_torque_nm * jc.continuous_current_a
-        del m_seg
         return joint, screw
 
     def update_thermal(self, dt: float, joint_currents: np.ndarray, screw_currents: np.ndarray) -> None:
@@ -132,14 +124,20 @@ class SensorModel:
         n = self.geometry.segments
         joint_i, screw_i = self.currents(body)
         self.update_thermal(dt, joint_i, screw_i)
+        m = n - 1
+        # one draw for every noise source, in a fixed order (cheaper than a dozen small draws)
+        z = rng.standard_normal(6 * m + 12 * n + 1)
+        z_q, z_qd, z_ji = (z[i * 2 * m : (i + 1) * 2 * m].reshape(m, 2) for i in range(3))
+        rest = z[6 * m :]
+        z_w, z_si, z_t = rest[:n], rest[n : 2 * n], rest[2 * n : 3 * n]
+        z_rot, z_gyro, z_acc = (rest[3 * n + 3 * n * i : 6 * n + 3 * n * i].reshape(n, 3) for i in range(3))
+        z_v = float(rest[-1])
         # encoders
         lsb = 2.0 * math.pi / (1 << cfg.joint_encoder_bits)
-        q = body.q + rng.normal(0.0, cfg.joint_encoder_noise_counts * lsb, body.q.shape)
-        q = np.round(q / lsb) * lsb
-        qd = body.qd + rng.normal(0.0, cfg.joint_rate_noise_rad_s, body.qd.shape)
-        counts = self.config.screw.encoder_counts_per_rev
-        w_lsb = 2.0 * math.pi / counts / dt
-        w = np.round((body.w + rng.normal(0.0, cfg.screw_rate_noise_rad_s, n)) / w_lsb) * w_lsb
+        q = np.round((body.q + z_q * (cfg.joint_encoder_noise_counts * lsb)) / lsb) * lsb
+        qd = body.qd + z_qd * cfg.joint_rate_noise_rad_s
+        w_lsb = 2.0 * math.pi / self.config.screw.encoder_counts_per_rev / dt
+        w = np.round((body.w + z_w * cfg.screw_rate_noise_rad_s) / w_lsb) * w_lsb
         # IMU
         pos, rot = body.world_poses()
         if self._prev_rot is None:
@@ -148,29 +146,28 @@ class SensorModel:
             acc = np.zeros((n, 3))
         else:
             delta = np.swapaxes(self._prev_rot, -1, -2) @ rot  # body-frame rotation over the step
-            omega = 0.5 * np.stack(
-                [delta[:, 2, 1] - delta[:, 1, 2], delta[:, 0, 2] - delta[:, 2, 0], delta[:, 1, 0] - delta[:, 0, 1]],
-                -1,
-            ) / dt
+            omega = np.empty((n, 3))
+            omega[:, 0] = delta[:, 2, 1] - delta[:, 1, 2]
+            omega[:, 1] = delta[:, 0, 2] - delta[:, 2, 0]
+            omega[:, 2] = delta[:, 1, 0] - delta[:, 0, 1]
+            omega *= 0.5 / dt
             vel = (pos - self._prev_pos) / dt
             acc = np.zeros((n, 3)) if self._prev_vel is None else (vel - self._prev_vel) / dt
         self._prev_rot, self._prev_pos, self._prev_vel = rot, pos, vel
-        specific = acc + np.array([0.0, 0.0, GRAVITY_M_S2])
-        accel_body = np.einsum("nji,nj->ni", rot, specific)
-        noise_rot = rng.normal(0.0, cfg.imu_orientation_noise_rad, (n, 3))
-        quat = quat_wxyz_from_matrix(rot)
-        quat = _perturb(quat, noise_rot)
-        gyro = omega + rng.normal(0.0, cfg.imu_gyro_noise_rad_s, (n, 3))
+        acc[:, 2] += GRAVITY_M_S2  # specific force: what an accelerometer reads
+        accel_body = np.einsum("nji,nj->ni", rot, acc)
+        quat = _perturb(quat_wxyz_from_matrix(rot), z_rot * cfg.imu_orientation_noise_rad)
+        gyro = omega + z_gyro * cfg.imu_gyro_noise_rad_s
         gyro = np.round(gyro / cfg.imu_gyro_lsb_rad_s) * cfg.imu_gyro_lsb_rad_s
-        accel = accel_body + rng.normal(0.0, cfg.imu_accel_noise_m_s2, (n, 3))
+        accel = accel_body + z_acc * cfg.imu_accel_noise_m_s2
         accel = np.round(accel / cfg.imu_accel_lsb_m_s2) * cfg.imu_accel_lsb_m_s2
         # currents, temperature, voltage
-        ji = joint_i + rng.normal(0.0, cfg.current_noise_a, joint_i.shape)
-        si = screw_i + rng.normal(0.0, cfg.current_noise_a, n)
-        temps = self.temperatures + rng.normal(0.0, cfg.temperature_noise_c, n)
+        ji = joint_i + z_ji * cfg.current_noise_a
+        si = screw_i + z_si * cfg.current_noise_a
+        temps = self.temperatures + z_t * cfg.temperature_noise_c
         el = self.config.electrical
         total = float(np.abs(joint_i).sum() + np.abs(screw_i).sum()) + n * el.idle_power_w / el.bus_voltage_v
-        volts = el.bus_voltage_v - el.bus_resistance_ohm * total + float(rng.normal(0.0, cfg.voltage_noise_v))
+        volts = el.bus_voltage_v - el.bus_resistance_ohm * total + z_v * cfg.voltage_noise_v
         return Readings(q, qd, w, quat, gyro, accel, ji, si, np.round(temps, 1), round(volts, 2))
 
 

@@ -40,7 +40,9 @@ class Terrain:
         axial_weight: ``c_a``, resistance to motion along the segment's axis.
         normal_weight: ``c_n``, resistance to motion along the segment's normal (sideways / rolling stiffness).
         base_slip: ``s0``, slip of a rolling shell even with no fighting neighbours.
-        fight_exponent: ``p`` of the traction curve ``tau = (1 - s0) * clip(1 - f^p, 0, 1)``, ``f`` the fight.
+        fight_gain: ``k`` of the traction curve ``tau = (1 - s0) * clip(1 - k f^p, 0, 1)``, ``f`` the fight between
+            co-rolling neighbours (``1 - cos`` of the angle between their rolling drives).
+        fight_exponent: ``p`` of that curve.
         rolling_resistance: ``c_rr``, rolling resistance per unit load; the lever arm needed to hold the inner core
             against the drive's reaction torque is ``c_rr * r_eff``.
         friction_coefficient: ``mu``, traction limit per unit load, for motor currents.
@@ -56,6 +58,7 @@ class Terrain:
     axial_weight: float
     normal_weight: float
     base_slip: float
+    fight_gain: float
     fight_exponent: float
     rolling_resistance: float
     friction_coefficient: float
