@@ -244,7 +244,7 @@ class PredictionModel(BaseModel):
         """From a :class:`app.snapshot.Prediction`."""
         return cls(
             turning_radius_m=_opt(p.turning_radius_m),
-            icr=_floats(p.icr),
+            icr=_floats(p.icr_head),
             icr_world=_floats(p.icr_world),
             twist=_floats(p.twist) or [],
         )
@@ -288,6 +288,7 @@ class StateModel(BaseModel):
     estop: bool
     drive_active: bool = Field(description="screws may turn (hold-to-run fresh, no e-stop, no alarm, no transition)")
     transition: bool
+    heartbeat_stamp: float | None = Field(description="controller clock of the last drive command, s; null = released")
     joints: MeasuredJointsModel | None
     targets: TargetsModel
     screws: ScrewsModel | None
@@ -351,6 +352,7 @@ class StateModel(BaseModel):
             estop=s.estop,
             drive_active=s.drive_active,
             transition=s.transition,
+            heartbeat_stamp=_opt(s.heartbeat_stamp),
             joints=joints,
             targets=TargetsModel(
                 pitch=q[:, 0].tolist(),

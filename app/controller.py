@@ -792,6 +792,7 @@ class Controller:
             segment_positions_world=positions,
             rate_hz=self.rate_hz,
             doll_source=intent.puppet_source,
+            heartbeat_stamp=intent.drive_stamp if math.isfinite(intent.drive_stamp) else None,
         )
 
 

@@ -10,7 +10,7 @@ Whatever a mode, the doll or an API client asked for, the filter guarantees, for
   target and therefore inside any convex limit set the previous command was in);
 * **screw speed limit** ``|w| <= screw_speed_max_rad_s`` and **acceleration limit**: speeding up at most
   ``screw_accel_rad_s2``, slowing down (hold-to-run released, mode transition) at most ``screw_stop_decel_rad_s2``;
-  a sign change passes through zero;
+  all screws ramp together along one line so their ratios (the turning radius) hold through ramps and stops;
 * **hold** (e-stop latched, alarm): screws are 0 at once (within this very tick) and every joint holds its previous
   command, stiff (no compliance).
 
@@ -188,22 +188,25 @@ class SafetyFilter:
 
 
 def _limit_screw_speeds(prev: np.ndarray, target: np.ndarray, up: float, down: float) -> np.ndarray:
-    """Move ``prev`` towards ``target``: ``|w|`` rises at most ``up`` and falls at most ``down`` per tick.
+    """Move ``prev`` towards ``target`` along the straight line between them, as far as the limits allow.
 
-    A sign change first brings the screw to rest (never crossing zero within one tick), then speeds it up.
+    A screw whose ``|w|`` grows may change by at most ``up`` this tick, one whose ``|w|`` shrinks by at most
+    ``down`` (a sign change counts as growing). All screws share one scale factor, so the *ratios* between them,
+    which set the turning radius (tunneling's equal pushes, the M-configuration's ``(y_i - R)`` ratios), hold
+    during every ramp and every stop: the robot speeds up and slows down on the path the operator asked for.
     """
-    same_side = prev * target > 0.0
-    rising = same_side & (np.abs(target) > np.abs(prev))
-    from_rest = (prev == 0.0) & (target != 0.0)
-    # Speeding up (same direction or from rest).
-    up_w = np.where(rising | from_rest, prev + np.clip(target - prev, -up, up), prev)
-    # Slowing down in the same direction.
-    slow = same_side & ~rising
-    slow_w = prev + np.clip(target - prev, -down, down)
-    # Reversing or stopping: head for zero, never cross it this tick.
-    toward_zero = ~same_side & (prev != 0.0)
-    zero_w = np.where(prev > 0.0, np.maximum(prev - down, 0.0), np.minimum(prev + down, 0.0))
-    out = np.where(rising | from_rest, up_w, prev)
-    out = np.where(slow, slow_w, out)
-    out = np.where(toward_zero, zero_w, out)
+    step = target - prev
+    size = np.abs(step)
+    shrinking = (np.abs(target) <= np.abs(prev)) & (prev * target >= 0.0)
+    allowed = np.where(shrinking, down, up)
+    moving = size > 0.0
+    if not moving.any():
+        return prev.copy()
+    with np.errstate(over="ignore"):  # a denormal step over a finite limit is simply "no limit"
+        scale = min(1.0, float(np.min(allowed[moving] / size[moving])))
+    out = prev + scale * step
+    if scale == 1.0:
+        return out
+    # Snap screws that were asked to stop and are within rounding of rest.
+    out[(target == 0.0) & (np.abs(out) < 1e-12)] = 0.0
     return out

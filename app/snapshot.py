@@ -85,6 +85,8 @@ class Snapshot:
         segment_positions_world: ``(n, 3)`` world positions of the segment centres where known, else ``None``.
         command_sent: the command went to the bridge (``False`` before the first telemetry: nothing to hold).
         rate_hz: the control tick rate, Hz.
+        heartbeat_stamp: controller-clock time of the last drive command (hold-to-run heartbeat), ``None`` when
+            the drive is released.
         doll_source: where the latest puppet angles came from (``"virtual"``, ``"api"``, ``"doll"``) or ``None``.
     """
 
@@ -113,3 +115,4 @@ class Snapshot:
     command_sent: bool = True
     rate_hz: float = 75.0
     doll_source: str | None = None
+    heartbeat_stamp: float | None = None

@@ -169,7 +169,6 @@ class Station:
             opts["terrain"] = self.options.terrain
         if self.lockstep:
             opts["realtime"] = False  # the station steps the simulator itself, one tick at a time
-            opts["clock"] = self.clock
         return opts
 
     def _lockstep_step(self, dt: float) -> None:

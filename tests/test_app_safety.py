@@ -92,8 +92,15 @@ def test_whatever_the_input_the_command_is_finite_inside_the_limits_and_rate_lim
         # Speeding up is limited by the (gentler) acceleration limit.
         rising = np.abs(cmd.screw_speeds) > np.abs(prev.screw_speeds) + 1e-12
         assert np.all(dw[rising] <= LIMITS.screw_accel_rad_s2 * case["dt"] + 1e-9)
-        # Never cross zero within one tick.
-        assert np.all(cmd.screw_speeds * prev.screw_speeds >= 0.0)
+        # All screws move along one line: the ratios of the change are those of the request.
+        target = np.clip(np.nan_to_num(case["w"], nan=0.0, posinf=0.0, neginf=0.0), -8.9, 8.9)
+        if not case["screws_enabled"]:
+            target = np.zeros_like(target)
+        want = target - prev.screw_speeds
+        got = cmd.screw_speeds - prev.screw_speeds
+        if np.abs(want).max() > 1e-9:
+            scale = float(np.dot(got, want) / np.dot(want, want))
+            assert np.allclose(got, scale * want, atol=1e-9)
 
 
 def test_nan_joint_keeps_its_previous_command_and_nan_screw_stops() -> None:
