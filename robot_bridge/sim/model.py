@@ -188,7 +188,10 @@ class BodyModel:
         target = self.clip_limits(np.asarray(joint_targets, dtype=float))
         err = target - q_prev
         v_des = _clip(jc.position_gain_1_s * err, -jc.max_rate_rad_s, jc.max_rate_rad_s)
-        brake = np.sqrt(2.0 * jc.max_accel_rad_s2 * np.abs(err))  # stop at the target without overshoot
+        # stop at the target without overshoot: the fastest rate from which decelerating by a*dt per step still
+        # stops within |err| (discrete braking distance v^2 / 2a + v dt / 2)
+        half = 0.5 * jc.max_accel_rad_s2 * dt
+        brake = np.sqrt(half * half + 2.0 * jc.max_accel_rad_s2 * np.abs(err)) - half
         v_des = _clip(v_des, -brake, brake)
         a_j = jc.max_accel_rad_s2 * dt
         qd = qd_prev + _clip(v_des - qd_prev, -a_j, a_j)
