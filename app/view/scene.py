@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -198,6 +199,7 @@ class SnakeScene:
     def _build(self) -> None:
         g, s = self.geometry, self.scene
         n = g.segments
+        s.configure_default_lights(enabled=True, cast_shadow=False)  # shadow maps cost more than they show here
         self.ground = s.add_grid(
             "/ground",
             width=40.0,
@@ -210,6 +212,7 @@ class SnakeScene:
             infinite_grid=True,
             plane_color=DEFAULT_TINT,
             plane_opacity=0.35,
+            shadow_opacity=0.0,
         )
         screw = {h: meshes.screw_body_mesh(g, h) for h in (1, -1)}
         front, rear = meshes.ujoint_half_mesh(g, 1), meshes.ujoint_half_mesh(g, -1)
@@ -221,23 +224,19 @@ class SnakeScene:
             seg = s.add_frame(f"/robot/seg_{i}", show_axes=False)
             self.robot_segments.append(seg)
             self.robot_screws.append(
-                s.add_mesh_simple(f"/robot/seg_{i}/screw", screw[h].vertices, screw[h].faces, color=ROBOT_COLOR)
+                self._mesh(f"/robot/seg_{i}/screw", screw[h].vertices, screw[h].faces, color=ROBOT_COLOR)
             )
             ghost = s.add_frame(f"/ghost/seg_{i}", show_axes=False)
             self.ghost_segments.append(ghost)
-            s.add_mesh_simple(f"/ghost/seg_{i}/body", screw[h].vertices, screw[h].faces, color=GHOST_COLOR, opacity=0.3)
+            self._mesh(f"/ghost/seg_{i}/body", screw[h].vertices, screw[h].faces, color=GHOST_COLOR, opacity=0.3)
             if i < n - 1:  # a joint behind this segment: this segment is its head side
-                s.add_mesh_simple(f"/robot/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=UJOINT_COLOR)
-                s.add_mesh_simple(
-                    f"/ghost/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=GHOST_COLOR, opacity=0.3
-                )
+                self._mesh(f"/robot/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=UJOINT_COLOR)
+                self._mesh(f"/ghost/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=GHOST_COLOR, opacity=0.3)
             if i > 0:  # a joint in front: this segment is its tail side, it carries the cross
-                s.add_mesh_simple(f"/robot/seg_{i}/ujoint_front", front.vertices, front.faces, color=UJOINT_COLOR)
-                s.add_mesh_simple(
-                    f"/ghost/seg_{i}/ujoint_front", front.vertices, front.faces, color=GHOST_COLOR, opacity=0.3
-                )
+                self._mesh(f"/robot/seg_{i}/ujoint_front", front.vertices, front.faces, color=UJOINT_COLOR)
+                self._mesh(f"/ghost/seg_{i}/ujoint_front", front.vertices, front.faces, color=GHOST_COLOR, opacity=0.3)
         cam = meshes.head_camera_mesh(g)
-        s.add_mesh_simple("/robot/seg_0/camera", cam.vertices, cam.faces, color=(30, 30, 35))
+        self._mesh("/robot/seg_0/camera", cam.vertices, cam.faces, color=(30, 30, 35))
 
         # Joint-limit cones, one frame per robot joint.
         cone_len = 1.6 * g.screw_radius_m
@@ -247,7 +246,7 @@ class SnakeScene:
         self.cone_frames, self.rays = [], []
         for k in range(g.joints):
             self.cone_frames.append(s.add_frame(f"/cones/joint_{k}", show_axes=False))
-            s.add_mesh_simple(
+            self._mesh(
                 f"/cones/joint_{k}/robot",
                 robot_cone.vertices,
                 robot_cone.faces,
@@ -255,7 +254,7 @@ class SnakeScene:
                 opacity=0.18,
                 side="double",
             )
-            s.add_mesh_simple(
+            self._mesh(
                 f"/cones/joint_{k}/doll",
                 doll_cone.vertices,
                 doll_cone.faces,
@@ -263,7 +262,7 @@ class SnakeScene:
                 opacity=0.25,
                 side="double",
             )
-            self.rays.append(s.add_mesh_simple(f"/cones/joint_{k}/ray", ray.vertices, ray.faces, color=RAY_COLOR))
+            self.rays.append(self._mesh(f"/cones/joint_{k}/ray", ray.vertices, ray.faces, color=RAY_COLOR))
 
         # The virtual doll: scaled meshes, one gizmo per U-joint on its head-side segment.
         self.doll_root = s.add_frame("/doll/root", show_axes=False)
@@ -272,11 +271,11 @@ class SnakeScene:
             h = int(g.screw_handedness[i])
             seg = s.add_frame(f"/doll/root/seg_{i}", show_axes=False)
             self.doll_segments.append(seg)
-            s.add_mesh_simple(
+            self._mesh(
                 f"/doll/root/seg_{i}/body", screw[h].vertices, screw[h].faces, color=DOLL_COLOR, scale=DOLL_SCALE
             )
             if i < n - 1:
-                s.add_mesh_simple(
+                self._mesh(
                     f"/doll/root/seg_{i}/ujoint_rear",
                     rear.vertices,
                     rear.faces,
@@ -297,7 +296,7 @@ class SnakeScene:
                     )
                 )
             if i > 0:
-                s.add_mesh_simple(
+                self._mesh(
                     f"/doll/root/seg_{i}/ujoint_front",
                     front.vertices,
                     front.faces,
@@ -315,13 +314,17 @@ class SnakeScene:
             visible=False,
         )
         icr = meshes.trimesh.creation.icosphere(subdivisions=2, radius=0.03)
-        self.prediction_icr = s.add_mesh_simple(
+        self.prediction_icr = self._mesh(
             "/prediction/icr", icr.vertices, icr.faces, color=PREDICTION_COLOR, visible=False
         )
         self.fitted_circle = s.add_line_segments(
             "/prediction/fitted", circle, colors=FITTED_COLOR, thickness=2.0, thickness_units="screen", visible=False
         )
         s.add_frame("/trail", show_axes=False)
+
+    def _mesh(self, name: str, vertices: np.ndarray, faces: np.ndarray, **kwargs: Any) -> viser.MeshHandle:
+        """A mesh node without shadows (cheap to render in software WebGL, too)."""
+        return self.scene.add_mesh_simple(name, vertices, faces, cast_shadow=False, receive_shadow=False, **kwargs)
 
     # ------------------------------------------------------------------------------------------------ posing
     def apply(self, snapshot: Snapshot, doll_angles: np.ndarray | None = None, held: frozenset[int] = frozenset()):

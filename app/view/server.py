@@ -122,6 +122,8 @@ class ViewServer:
         server.gui.configure_theme(show_share_button=False, control_width="medium", brand_color=(196, 120, 30))
         server.gui.set_panel_label("ARCSnake operator station")
         server.scene.set_up_direction("+z")
+        # The default environment map washes the colours out; studio light keeps the bodies readable.
+        server.scene.configure_environment_map("studio", environment_intensity=0.4)
         server.initial_camera.position = (-0.9, -1.3, 0.9)
         server.initial_camera.look_at = (-0.3, 0.3, 0.0)
         self.scene = SnakeScene(server.scene, self.geometry)

@@ -21,6 +21,9 @@ from kinematics import PAPER_ROBOT, SnakeGeometry
 from robot_bridge import ImuReading, LinkHealth, RobotCommand, RobotState
 
 CHROMIUM = "/usr/bin/chromium"
+BROWSER_TEST_RATE_HZ = 12.0
+"""Scene rate for the browser tests: headless Chromium renders WebGL in software on CI machines, and at 30+ Hz its
+main thread has no time left for the hold button's timers; the rate itself is exercised by bench/view.py."""
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -109,7 +112,7 @@ class Station:
         self.bridge.connect()
         self.controller = Controller(geometry, self.bridge)
         self.controller.start()
-        self.view = ViewServer(self.controller, host="127.0.0.1", port=free_port())
+        self.view = ViewServer(self.controller, host="127.0.0.1", port=free_port(), max_rate_hz=BROWSER_TEST_RATE_HZ)
         self.view.start()
 
     def snapshot(self):
@@ -152,7 +155,7 @@ def browser():
 
 def open_page(browser, url: str):
     """A new page at ``url``, waiting until the robot's scene nodes exist in the client."""
-    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page = browser.new_page(viewport={"width": 960, "height": 600})
     page.goto(url)
     page.wait_for_function(
         "() => window.__viserMutable && window.__viserMutable.nodeRefFromName"
