@@ -57,7 +57,8 @@ def test_page_loads_and_renders_the_robot(page, station, tmp_path) -> None:
         assert f"/cones/joint_{k}/robot" in names and f"/doll/root/seg_{k}/gizmo" in names
     assert "/prediction/circle" in names and "/ground" in names
     shot = page.screenshot(path=str(tmp_path / "robot.png"))
-    page.screenshot(path=str(DOCS_SCREENSHOT), type="png")
+    # The README's screenshot, kept small (128 colours).
+    Image.open(BytesIO(shot)).convert("RGB").quantize(colors=128).save(DOCS_SCREENSHOT, optimize=True)
 
     def canvas_pixels(png: bytes) -> np.ndarray:
         img = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=float)
