@@ -40,7 +40,7 @@ async def _client(url: str, seconds: float, counts: list[int], index: int) -> No
         while time.monotonic() < end:
             try:
                 await asyncio.wait_for(ws.recv(), timeout=end - time.monotonic())
-            except (TimeoutError, asyncio.TimeoutError):
+            except TimeoutError:
                 break
             counts[index] += 1
 
