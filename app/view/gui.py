@@ -105,7 +105,7 @@ class ControlPanel:
         @self.reset_button.on_hold(callback_hz=10.0)
         async def _(event: viser.GuiEvent) -> None:
             now = time.monotonic()
-            if self._reset_started is None or now - self._last_reset_hold > 0.3:
+            if self._reset_started is None or now - self._last_reset_hold > 0.75:
                 self._reset_started = now  # a new press
             self._last_reset_hold = now
             if now - self._reset_started >= RESET_HOLD_S:

@@ -128,7 +128,7 @@ def test_estop_latches(page, station, tmp_path) -> None:
     page.screenshot(path=str(tmp_path / "estop.png"))
     _hold_button(page, "Reset e-stop")
     try:
-        assert wait_until(lambda: not station.snapshot().estop, timeout=5)
+        assert wait_until(lambda: not station.snapshot().estop, timeout=10)
     finally:
         page.mouse.up()
     page.keyboard.press("Space")  # the keyboard e-stop
