@@ -298,6 +298,7 @@ class StateModel(BaseModel):
     alarms: list[AlarmModel]
     doll: JointsModel | None
     doll_source: str | None
+    doll_age_s: float | None = Field(description="since the latest puppet angles arrived (controller clock), s")
     backend: str
     terrain: str | None
     lease_holder: str | None
@@ -370,6 +371,7 @@ class StateModel(BaseModel):
             alarms=[AlarmModel(code=a.code, message=a.message, severity=a.severity) for a in s.alarms],
             doll=None if s.doll_angles is None else JointsModel.from_array(s.doll_angles),
             doll_source=s.doll_source,
+            doll_age_s=_opt(s.doll_age_s),
             backend=s.backend,
             terrain=s.terrain,
             lease_holder=s.lease_holder,

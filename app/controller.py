@@ -107,6 +107,8 @@ class ControllerConfig:
         screw_speed_max_rad_s: screw speed limit, rad/s; ``None`` = the geometry's full speed.
         heartbeat_timeout_s: hold-to-run: the drive lapses this long after the last drive command.
         telemetry_timeout_s: telemetry older than this raises the stale-telemetry alarm and holds.
+        doll_timeout_s: in puppet mode driven by the physical doll, a doll frame older than this (or a lost stream)
+            raises the stale-doll alarm and holds (issue 6: 250 ms).
         lease_timeout_s: a lease lapses this long after its holder's last command.
         operator_secret: secret needed to obtain a lease (required when listening beyond loopback).
         puppet_engage: ``"refuse"`` (default) a puppet engagement from a far doll, or ``"ramp"`` to it.
@@ -122,6 +124,7 @@ class ControllerConfig:
     screw_speed_max_rad_s: float | None = None
     heartbeat_timeout_s: float = 0.15
     telemetry_timeout_s: float = 0.25
+    doll_timeout_s: float = 0.25
     lease_timeout_s: float = 5.0
     operator_secret: str | None = None
     puppet_engage: Literal["refuse", "ramp"] = "refuse"
@@ -136,7 +139,14 @@ class ControllerConfig:
 
     def validate(self, geometry: SnakeGeometry) -> None:
         """Raise ``ValueError`` naming the setting that is out of range or breaks the 250 ms stop promise."""
-        for key in ("rate_hz", "heartbeat_timeout_s", "telemetry_timeout_s", "lease_timeout_s", "fit_window_s"):
+        for key in (
+            "rate_hz",
+            "heartbeat_timeout_s",
+            "telemetry_timeout_s",
+            "doll_timeout_s",
+            "lease_timeout_s",
+            "fit_window_s",
+        ):
             value = getattr(self, key)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"controller.{key}: expected a positive number, got {value!r}")
@@ -167,6 +177,7 @@ class _Intent:
     puppet_mask: np.ndarray | None = None
     puppet_source: PuppetSource | None = None
     puppet_stamp: float = -math.inf
+    doll_faults: tuple[str | None, ...] = ()
     reinit: bool = False
     sim_ops: tuple[tuple[str, Any], ...] = ()
     mode_epoch: int = 0
@@ -521,13 +532,16 @@ class Controller:
                 )
         return q, m
 
-    def _store_puppet(self, q: np.ndarray, mask: np.ndarray | None, source: PuppetSource) -> None:
+    def _store_puppet(
+        self, q: np.ndarray, mask: np.ndarray | None, source: PuppetSource, faults: tuple[str | None, ...] = ()
+    ) -> None:
         q.setflags(write=False)
         with self._lock:
             self._intent.puppet_angles = q
             self._intent.puppet_mask = mask
             self._intent.puppet_source = source
             self._intent.puppet_stamp = self._clock()
+            self._intent.doll_faults = faults
 
     def submit_doll_frame(self, frame: Any) -> np.ndarray | None:
         """Take one frame of the physical doll's stream (see :mod:`voodoo.stream`) as puppet input.
@@ -546,8 +560,9 @@ class Controller:
         parsed = _parse_doll_frame(frame, self.geometry)
         if parsed is None:
             return None
-        q, m = self._validate_puppet(*parsed, "doll")
-        self._store_puppet(q, m, "doll")
+        angles, healthy, faults = parsed
+        q, m = self._validate_puppet(angles, healthy, "doll")
+        self._store_puppet(q, m, "doll", faults)
         return q
 
     def estop(self) -> None:
@@ -653,6 +668,23 @@ class Controller:
                 alarm_hold = True
             if not state.link.connected:
                 alarms.append(Alarm("link_down", "the robot link reports a disconnect", "warning"))
+        if intent.mode == "puppet" and intent.puppet_source == "doll":
+            # The physical doll drives the joints 1:1: a silent stream or a joint it cannot read holds the robot.
+            doll_age = now - intent.puppet_stamp
+            if doll_age > cfg.doll_timeout_s:
+                alarms.append(
+                    Alarm(
+                        "doll_stale",
+                        f"no doll frame for {doll_age * 1000:.0f} ms (limit {cfg.doll_timeout_s * 1000:.0f} ms): "
+                        "holding; check the doll's stream",
+                        "error",
+                    )
+                )
+                alarm_hold = True
+            bad = [f"joint {k}: {f}" for k, f in enumerate(intent.doll_faults) if f is not None]
+            if bad:
+                alarms.append(Alarm("doll_fault", f"doll sensor fault ({', '.join(bad)}): holding", "error"))
+                alarm_hold = True
         if alarm_hold and not self._alarm_hold:
             # An alarm releases the drive: the operator presses again once it clears.
             with self._lock:
@@ -792,16 +824,18 @@ class Controller:
             segment_positions_world=positions,
             rate_hz=self.rate_hz,
             doll_source=intent.puppet_source,
+            doll_age_s=now - intent.puppet_stamp if math.isfinite(intent.puppet_stamp) else None,
             heartbeat_stamp=intent.drive_stamp if math.isfinite(intent.drive_stamp) else None,
         )
 
 
-def _parse_doll_frame(frame: Any, geometry: SnakeGeometry) -> tuple[Any, Any] | None:
+def _parse_doll_frame(frame: Any, geometry: SnakeGeometry) -> tuple[Any, Any, tuple[str | None, ...]] | None:
     """Parse one message of the doll stream with :func:`voodoo.stream.parse_doll_frame`.
 
     Returns:
-        ``(angles, mask)`` for a ``doll_frame`` (the mask is the frame's ``healthy``: an unhealthy joint keeps its
-        command), or ``None`` for a ``doll_hello`` whose joint count matches.
+        ``(angles, mask, faults)`` for a ``doll_frame`` (the mask is the frame's ``healthy``: an unhealthy joint
+        keeps its command, and its fault text holds the robot with an alarm), or ``None`` for a ``doll_hello``
+        whose joint count matches.
 
     Raises:
         ControlError: a malformed message, or one for another joint count.
@@ -825,7 +859,9 @@ def _parse_doll_frame(frame: Any, geometry: SnakeGeometry) -> tuple[Any, Any] | 
         parsed = parse_doll_frame(data, geometry.joints)
     except DollStreamError as exc:
         raise ControlError(f"bad doll frame: {exc}") from None
-    return np.asarray(parsed.angles, dtype=float), np.asarray(parsed.healthy, dtype=bool)
+    texts = parsed.faults or (None,) * len(parsed.healthy)
+    faults = tuple((f or "fault") if not ok else None for ok, f in zip(parsed.healthy, texts, strict=True))
+    return np.asarray(parsed.angles, dtype=float), np.asarray(parsed.healthy, dtype=bool), faults
 
 
 def _reject_json_constant(name: str) -> Any:

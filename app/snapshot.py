@@ -88,6 +88,7 @@ class Snapshot:
         heartbeat_stamp: controller-clock time of the last drive command (hold-to-run heartbeat), ``None`` when
             the drive is released.
         doll_source: where the latest puppet angles came from (``"virtual"``, ``"api"``, ``"doll"``) or ``None``.
+        doll_age_s: seconds since the latest puppet angles arrived (controller clock), ``None`` without any.
     """
 
     seq: int
@@ -115,4 +116,5 @@ class Snapshot:
     command_sent: bool = True
     rate_hz: float = 75.0
     doll_source: str | None = None
+    doll_age_s: float | None = None
     heartbeat_stamp: float | None = None

@@ -105,6 +105,10 @@ class StationOptions:
         rate_hz: control tick rate, Hz.
         controller: further controller settings.
         backend_options: extra keyword options for the backend factory.
+        doll: a doll attached to this machine: ``"i2c"``, ``"i2c:N"`` or ``"emulated"`` (``None``: none; a
+            remote doll streams to ``WS /api/v1/doll`` instead).
+        doll_config: the doll file (TOML from ``arcsnake doll calibrate``).
+        doll_rate_hz: how often the local doll is read, Hz.
     """
 
     backend: str = "sim"
@@ -119,6 +123,9 @@ class StationOptions:
     rate_hz: float = 75.0
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     backend_options: dict[str, Any] = field(default_factory=dict)
+    doll: str | None = None
+    doll_config: str | Path | None = None
+    doll_rate_hz: float = 200.0
 
 
 class Station:
@@ -154,6 +161,7 @@ class Station:
 
         self.app = create_app(self)
         self.view: Any = None
+        self.doll_feeder: Any = None
         self._server: uvicorn.Server | None = None
         self._server_thread: threading.Thread | None = None
         self._socket: socket.socket | None = None
@@ -196,6 +204,7 @@ class Station:
         try:
             self.bridge.connect()
             self.controller.start(time_scale=self.options.time_scale or 1.0)
+            self._start_doll()
             self._start_view()
             self._socket = socket.socket(socket.AF_INET6 if ":" in self.options.host else socket.AF_INET)
             self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -253,8 +262,20 @@ class Station:
         self.view.start()
         self.view_port = port
 
+    def _start_doll(self) -> None:
+        if self.options.doll is None:
+            return
+        from voodoo.local import open_local_doll
+
+        from .doll_input import DollFeeder
+
+        config = None if self.options.doll_config is None else str(self.options.doll_config)
+        doll = open_local_doll(self.options.doll, config, self.geometry.joints)
+        self.doll_feeder = DollFeeder(self.controller.submit_doll_frame, doll, self.options.doll_rate_hz)
+        self.doll_feeder.start()
+
     def stop(self) -> None:
-        """Stop the API, the view and the tick, send a final hold, close the bridge. Idempotent."""
+        """Stop the API, the view, the doll and the tick, send a final hold, close the bridge. Idempotent."""
         if self._stopped:
             return
         self._stopped = True
@@ -265,6 +286,9 @@ class Station:
         if self.view is not None:
             with contextlib.suppress(Exception):
                 self.view.stop()
+        if self.doll_feeder is not None:
+            with contextlib.suppress(Exception):
+                self.doll_feeder.stop()
         self.controller.stop()
         snap = self.controller.latest_snapshot()
         if snap is not None and snap.command_sent:

@@ -20,8 +20,9 @@ from typing import Any, TextIO
 
 from voodoo.as5048b import TCA9548A, AS5048BError, OTPRefused, program_address, scan_tree
 from voodoo.calibration import CalibrationError, calibrate
-from voodoo.doll import Doll, DollConfig, DollError, DollFrame, default_sensor_map, load_doll_config
-from voodoo.emulated_bus import EmulatedAS5048B, EmulatedDoll, EmulatedI2CBus, demo_pose
+from voodoo.doll import Doll, DollError, default_sensor_map, load_doll_config
+from voodoo.emulated_bus import EmulatedAS5048B, EmulatedDoll, EmulatedI2CBus
+from voodoo.local import AnimatedDoll, open_doll, smbus_factory
 from voodoo.stream import stream_doll
 
 
@@ -34,13 +35,6 @@ def _int_auto(text: str) -> int:
 
 def _mux_arg(text: str) -> int | None:
     return None if text.lower() in ("none", "no", "-") else _int_auto(text)
-
-
-def smbus_factory(number: int) -> Any:
-    """Open ``/dev/i2c-<number>`` with ``smbus2``."""
-    from smbus2 import SMBus
-
-    return SMBus(number)
 
 
 # ------------------------------------------------------------------------------------------------ loops
@@ -119,24 +113,6 @@ def run_calibrate(
     return 0
 
 
-class AnimatedDoll:
-    """An emulated doll moving along :func:`voodoo.emulated_bus.demo_pose` (for ``--bus emulated`` demos)."""
-
-    def __init__(self, doll: Doll, emulated: EmulatedDoll, clock: Callable[[], float] = time.monotonic) -> None:
-        self.doll, self.emulated, self.clock = doll, emulated, clock
-        self.t0 = clock()
-
-    @property
-    def joints(self) -> int:
-        """Number of joints."""
-        return self.doll.joints
-
-    def read(self) -> DollFrame:
-        """Move the emulated magnets to the demo pose at the current time, then read the doll."""
-        self.emulated.set_pose(demo_pose(self.clock() - self.t0, self.doll.joints))
-        return self.doll.read()
-
-
 def run_stream(
     source: Any,
     server: str,
@@ -158,13 +134,6 @@ def run_stream(
 def _demo_bus() -> EmulatedI2CBus:
     emulated = EmulatedDoll(default_sensor_map(3, bus=1, mux_address=0x70))
     return emulated.bus_factory(1)
-
-
-def _open_doll(cfg: DollConfig, emulated: bool) -> tuple[Doll, EmulatedDoll | None]:
-    if emulated:
-        emu = EmulatedDoll(cfg)
-        return Doll.open(cfg, emu.bus_factory), emu
-    return Doll.open(cfg, smbus_factory), None
 
 
 def _cmd_scan(args: argparse.Namespace) -> int:
@@ -194,7 +163,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
             if args.config
             else default_sensor_map(args.joints, bus=args.bus, mux_address=args.mux)
         )
-        doll, _ = _open_doll(cfg, emulated=False)
+        doll, _ = open_doll(cfg, emulated=False)
     except DollError as exc:
         print(f"error: {exc}")
         return 1
@@ -213,7 +182,7 @@ def _cmd_stream(args: argparse.Namespace) -> int:
         if not args.config and not emulated:
             print("error: --config doll.toml is required with a real bus (run `arcsnake doll calibrate`)")
             return 1
-        doll, emu = _open_doll(cfg, emulated)
+        doll, emu = open_doll(cfg, emulated)
     except DollError as exc:
         print(f"error: {exc}")
         return 1

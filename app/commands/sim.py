@@ -31,6 +31,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=None,
         help="operator secret needed to obtain control (or env ARCSNAKE_TOKEN); required beyond loopback",
     )
+    p.add_argument(
+        "--doll",
+        default=None,
+        metavar="SPEC",
+        help="a Voodoo Doll attached to this machine: 'i2c' (buses from --doll-config), 'i2c:BUS', or 'emulated' "
+        "(a moving demo doll); a doll on another computer streams with `arcsnake doll stream` instead",
+    )
+    p.add_argument("--doll-config", default=None, metavar="FILE", help="doll file from `arcsnake doll calibrate`")
+    p.add_argument("--doll-rate", type=float, default=200.0, help="local doll read rate in Hz (default 200)")
     p.set_defaults(func=run)
     return p
 
@@ -49,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
         view_port=None if args.no_view else args.view_port,
         secret=args.token,
         rate_hz=args.rate_hz,
+        doll=args.doll,
+        doll_config=args.doll_config,
+        doll_rate_hz=args.doll_rate,
     )
     return serve(options)
 
@@ -56,17 +68,23 @@ def run(args: argparse.Namespace) -> int:
 def serve(options: object) -> int:
     """Start a station for ``options`` (:class:`app.station.StationOptions`), print its URLs, serve until stopped."""
     from app.station import Station, StationError
+    from voodoo.doll import DollError
 
     try:
         station = Station(options)  # type: ignore[arg-type]
         station.start()
-    except (StationError, GeometryError, BridgeError, ValueError, OSError) as exc:
+    except (StationError, GeometryError, BridgeError, DollError, ValueError, OSError) as exc:
         print(f"arcsnake sim: {exc}", file=sys.stderr)
         return 2
     print(f"ARCSnake operator station ({station.geometry.segments} segments, backend {station.bridge.name})")
     print(f"  API:      {station.api_url}/api/v1  (OpenAPI: {station.api_url}/docs)")
     if station.view_url:
         print(f"  3D view:  {station.view_url}")
+    ws_base = station.api_url.replace("http", "ws", 1)
+    if station.doll_feeder is not None:
+        print(f"  Doll:     {options.doll} at {options.doll_rate_hz:g} Hz (attached here)")  # type: ignore[attr-defined]
+    else:
+        print(f"  Doll:     stream to {ws_base}/api/v1/doll  (arcsnake doll stream --server ...)")
     print("  Ctrl-C to stop.", flush=True)
     station.serve_forever()
     print("stopped.")
