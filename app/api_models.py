@@ -257,6 +257,9 @@ class LivePredictionModel(PredictionModel):
     fitted_radius_m: float | None = Field(description="radius of a circle fitted to the recent head path")
     fitted_center_world: list[float] | None
     regime: Literal["screw", "wheel"]
+    nominal_drive: bool = Field(
+        description="screws stopped: the prediction assumes full forward drive with the mode's screw pattern"
+    )
 
 
 class LinkModel(BaseModel):
@@ -343,6 +346,7 @@ class StateModel(BaseModel):
             fitted_radius_m=_opt(s.fitted_radius_m),
             fitted_center_world=_floats(s.fitted_center_world),
             regime=regime_for_mode(s.mode),
+            nominal_drive=s.predicted.nominal_drive,
         )
         q = np.asarray(cmd.joint_targets, dtype=float)
         return cls(

@@ -62,6 +62,7 @@ from .modes import (
     PuppetSource,
     check_shape_for_mode,
     mode_targets,
+    nominal_drive_screws,
     regime_for_mode,
     shape_with,
     validate_params,
@@ -781,9 +782,20 @@ class Controller:
     ) -> Snapshot:
         regime = regime_for_mode(intent.mode)
         head_pose, positions = _head_pose(state)
-        pred = predict_motion(self.geometry, command.joint_targets, command.screw_speeds, regime)
+        screws = command.screw_speeds
+        nominal = False
+        if not screws.any():
+            pattern = nominal_drive_screws(intent.mode, intent.shape, self.geometry)
+            if pattern is not None and pattern.any():
+                screws, nominal = pattern, True
+        pred = predict_motion(self.geometry, command.joint_targets, screws, regime)
         predicted = Prediction(
-            pred.twist, pred.turning_radius_m, pred.icr, _to_world(head_pose, pred.icr), pred.segment_velocities
+            pred.twist,
+            pred.turning_radius_m,
+            pred.icr,
+            _to_world(head_pose, pred.icr),
+            pred.segment_velocities,
+            nominal_drive=nominal,
         )
         measured = None
         if state is not None:

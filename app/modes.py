@@ -236,6 +236,22 @@ class ModeTargets:
     doll_rows: np.ndarray
 
 
+def nominal_drive_screws(mode: Mode, shape: DriveShape, geometry: SnakeGeometry) -> np.ndarray | None:
+    """The mode's screw pattern at full forward drive, ``(n,)`` rad/s, or ``None`` where the mode does not drive.
+
+    The live prediction uses it while the screws are stopped, so the operator sees the turning circle a mode and
+    its parameters will give before pressing drive. It is the same pattern :func:`mode_targets` commands.
+    """
+    if mode not in DRIVING_MODES:
+        return None
+    if mode == "gait":
+        return gait_screw_speeds(gait_preset(shape.gait), geometry, speed=1.0)
+    if mode == "m_config":
+        theta_m = math.radians(shape.theta_m_deg)
+        return geometry.max_screw_speed_rad_s * m_config_screw_ratios(shape.turning_radius_m, theta_m, geometry)
+    return tunneling_screw_speeds(1.0, geometry)
+
+
 def mode_targets(
     mode: Mode,
     shape: DriveShape,

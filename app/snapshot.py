@@ -38,6 +38,9 @@ class Prediction:
         icr_head: ``(2,)`` instantaneous centre of rotation in the head frame (x forward, y left), or ``None``.
         icr_world: ``(2,)`` the same centre in the world frame where the head's world pose is known, else ``None``.
         segment_velocities: ``(n, 2)`` planar velocity of each segment centre in the head frame, m/s.
+        nominal_drive: the screws are stopped, so this is where the robot *would* go at full forward drive with
+            the mode's screw pattern (the turning circle does not depend on the speed); ``False`` when it is the
+            prediction of the screws actually commanded.
     """
 
     twist: np.ndarray
@@ -45,6 +48,7 @@ class Prediction:
     icr_head: np.ndarray | None
     icr_world: np.ndarray | None
     segment_velocities: np.ndarray
+    nominal_drive: bool = False
 
 
 @dataclass(frozen=True)

@@ -330,3 +330,35 @@ def test_config_that_cannot_stop_in_250_ms_is_refused() -> None:
     with pytest.raises(ValueError, match=r"0\.25 s hold-to-run"):
         Controller(K.PAPER_ROBOT, make_backend("sim", K.PAPER_ROBOT, realtime=False),
                    config=ControllerConfig(heartbeat_timeout_s=0.24))
+
+
+@pytest.mark.parametrize(
+    ("mode", "params", "radius"),
+    [
+        ("tunneling", {"turning_radius_m": 0.5}, 0.5),
+        ("tunneling", {"turning_radius_m": -0.8}, -0.8),
+        ("m_config", {"theta_m_deg": 140.0, "turning_radius_m": 0.0}, 0.0),
+    ],
+)
+def test_prediction_shows_the_circle_before_driving(h: Harness, mode: str, params: dict, radius: float) -> None:
+    h.tick(3)
+    h.controller.set_mode(mode, params, h.token)
+    snap = h.tick(150)  # the joints reach the mode's shape (rate-limited transition); no drive held
+    assert not snap.drive_active and not np.any(snap.command.screw_speeds)
+    assert snap.predicted.nominal_drive
+    if mode == "m_config":
+        # Turning in place: the centre of rotation is the body's centroid (the m-frame origin), not the head.
+        centroid = K.forward_kinematics(snap.command.joint_targets, h.geometry.half_pitch_m).segment_positions
+        np.testing.assert_allclose(snap.predicted.icr_head, centroid[:, :2].mean(0), atol=1e-3)
+    else:
+        assert snap.predicted.turning_radius_m == pytest.approx(radius, rel=1e-3)
+    # Driving gives the same circle, now from the commanded screws.
+    driven = h.tick(30, drive={"speed": 0.5})
+    assert not driven.predicted.nominal_drive and np.any(driven.command.screw_speeds)
+    if mode != "m_config":
+        assert driven.predicted.turning_radius_m == pytest.approx(radius, rel=1e-3)
+
+
+def test_hold_mode_predicts_nothing(h: Harness) -> None:
+    snap = h.tick(5)
+    assert snap.mode == "hold" and snap.predicted.turning_radius_m is None and not snap.predicted.nominal_drive
