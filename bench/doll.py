@@ -83,20 +83,15 @@ def bench_reads(repeats: int) -> None:
 
 
 def bench_latency(repeats: int) -> None:
-    print("doll frame arriving at the station -> command leaving for the bridge (tick right after the frame)")
-    try:
-        from app.controller import Controller
-        from kinematics import PAPER_ROBOT
-        from robot_bridge.base import make_backend
-    except ImportError as exc:  # the controller room not merged yet
-        print(f"  TODO(lead): needs app.controller ({exc})")
-        return
+    """Doll frame (JSON, as it arrives on ``WS /api/v1/doll``) -> parse, limits, tick -> ``bridge.send``."""
+    from app.controller import Controller
+    from kinematics import PAPER_ROBOT
+    from robot_bridge.base import make_backend
+
+    print("doll frame arriving at the station -> command leaving for the bridge")
     geometry = PAPER_ROBOT
-    try:
-        bridge = make_backend("sim", geometry)
-    except Exception as exc:
-        print(f"  TODO(lead): needs the 'sim' bridge backend registered ({type(exc).__name__}: {exc})")
-        return
+    bridge = make_backend("sim", geometry, realtime=False)
+    bridge.connect()
     sent: list[float] = []
     original = bridge.send
 
@@ -105,32 +100,39 @@ def bench_latency(repeats: int) -> None:
         return original(command)
 
     bridge.send = send  # type: ignore[method-assign]
+    period = 1.0 / 75.0
     try:
+        bridge.step(period)  # first telemetry
         controller = Controller(geometry, bridge)
         token = controller.acquire_lease("bench")
-        doll, emu = _doll(geometry.segments - 1, True)
-        emu.set_pose(np.zeros((geometry.segments - 1, 2)))
+        doll, emu = _doll(geometry.joints, True)
+        emu.set_pose(np.zeros((geometry.joints, 2)))
         controller.submit_doll_frame(frame_to_message(doll.read(), 0))
+        controller.tick()
         controller.set_mode("puppet", None, token)
         samples = []
+        rng = np.random.default_rng(0)
         for seq in range(1, repeats + 1):
+            bridge.step(period)
+            emu.set_pose(rng.uniform(-0.02, 0.02, (geometry.joints, 2)))  # small moves: no rate limiting
             message = frame_to_message(doll.read(), seq)
             sent.clear()
             start = time.perf_counter()
             controller.submit_doll_frame(message)
             controller.tick()
-            if sent:
-                samples.append((sent[-1] - start) * 1e6)
-    except Exception as exc:  # the controller's API may still move; report instead of failing
-        print(f"  TODO(lead): could not drive the controller ({type(exc).__name__}: {exc})")
-        return
-    if not samples:
-        print("  TODO(lead): the tick sent no command in puppet mode; check the engagement rules")
-        return
+            samples.append((sent[-1] - start) * 1e6)
+        snap = controller.latest_snapshot()
+        assert snap is not None and snap.mode == "puppet", "the bench must measure puppet mode"
+    finally:
+        bridge.close()
     a = np.array(samples)
     print(
         f"  submit_doll_frame + tick -> bridge.send   p50 {np.percentile(a, 50):8.1f} us  "
-        f"p99 {np.percentile(a, 99):8.1f} us   (+ up to {1000.0 / controller.rate_hz:.1f} ms waiting for the tick)"
+        f"p99 {np.percentile(a, 99):8.1f} us   (budget p99 < 2 ms on the server)"
+    )
+    print(
+        f"  plus the wait for the next control tick: 0 .. {1000.0 * period:.1f} ms at 75 Hz "
+        "(inputs only update intent; the tick sends)"
     )
 
 
