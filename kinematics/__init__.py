@@ -55,7 +55,6 @@ from .planar import (
     tunneling_min_radius,
     tunneling_screw_speeds,
     tunneling_segment_centres,
-    twist_icr,
 )
 from .predict import MotionPrediction, Regime, predict_motion, regime_wishes
 from .resistive import TwistSolution, instantaneous_centre, solve_planar_twist
@@ -116,7 +115,6 @@ __all__ = [
     "tunneling_min_radius",
     "tunneling_screw_speeds",
     "tunneling_segment_centres",
-    "twist_icr",
     "ujoint_rotation",
     "wrap_angle",
 ]

@@ -54,22 +54,6 @@ def planar_headings(yaw: ArrayLike) -> np.ndarray:
     return np.concatenate([zero, -np.cumsum(yaw, axis=-1)], axis=-1)
 
 
-def twist_icr(twist: ArrayLike, *, tol: float = 1e-12) -> np.ndarray | None:
-    """Instantaneous centre of rotation of a planar twist, in the frame the twist is expressed in.
-
-    Args:
-        twist: ``(3,)`` ``(vx, vy, wz)`` in m/s and rad/s.
-        tol: yaw rates with ``|wz|`` below this (rad/s) count as pure translation.
-
-    Returns:
-        ``(2,)`` point in metres, ``(-vy, vx) / wz``; ``None`` for a translation (no finite centre).
-    """
-    vx, vy, wz = (float(v) for v in np.asarray(twist, dtype=float))
-    if abs(wz) <= tol:
-        return None
-    return np.array([-vy / wz, vx / wz])
-
-
 def transform_twist(twist_b: ArrayLike, transform_a_b: ArrayLike) -> np.ndarray:
     """Re-express a planar body twist given in frame ``b`` (at ``b``'s origin) in frame ``a`` (at ``a``'s origin).
 
@@ -496,5 +480,4 @@ __all__ = [
     "tunneling_min_radius",
     "tunneling_screw_speeds",
     "tunneling_segment_centres",
-    "twist_icr",
 ]

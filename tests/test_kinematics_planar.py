@@ -199,10 +199,9 @@ def test_transform_twist_round_trip() -> None:
     t = P.m_frame_from_head(P.m_config_joint_angles(math.radians(120), G), G)
     tw = np.array([0.2, -0.3, 0.9])
     np.testing.assert_allclose(P.transform_twist(P.transform_twist(tw, t), np.linalg.inv(t)), tw, atol=1e-12)
-    icr_m = P.twist_icr(tw)
-    icr_h = P.twist_icr(P.transform_twist(tw, t))
+    icr_m, _ = K.instantaneous_centre(tw)
+    icr_h, _ = K.instantaneous_centre(P.transform_twist(tw, t))
     np.testing.assert_allclose(t[:2, :2] @ icr_m + t[:2, 2], icr_h, atol=1e-12)
-    assert P.twist_icr([1.0, 0.0, 0.0]) is None
 
 
 def _twist_from_rolling(theta_m: float, w: np.ndarray, g: K.SnakeGeometry, slip: float = 0.0) -> np.ndarray:

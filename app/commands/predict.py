@@ -197,7 +197,7 @@ def predict_report(
     if mode == "m_config":
         t_m_head = np.linalg.inv(planar.m_frame_from_head(q, geometry))
         twist_m = planar.transform_twist(pred.twist, t_m_head)
-        icr_m = planar.twist_icr(twist_m, tol=1e-12)
+        icr_m, _ = K.instantaneous_centre(twist_m)
         straight = icr_m is None or pred.icr is None
         report["m_frame"] = {
             "frame": "m (origin at the centroid of the segment centres, x_m = travel, y_m towards the head)",
