@@ -81,6 +81,8 @@ class ControlPanel:
         self._reset_started: float | None = None
         self._last_readout = 0.0
         self._last_readout_text = ""
+        self._status_key: tuple[Any, ...] | None = None
+        self._last_status = 0.0
         self.drive_held_until = 0.0
         """Monotonic time until which the drive button counts as held (last hold message + 2 periods)."""
 
@@ -250,7 +252,23 @@ class ControlPanel:
         """Refresh readouts (every :data:`READOUT_PERIOD_S`) and, when ``plot_due``, the plots."""
         self._record(snapshot)
         now = time.monotonic()
-        self._status(snapshot)
+        state = snapshot.state
+        # The status line at once when what it says changes (e-stop, drive, mode, link, control), and its
+        # numbers (round trip, data age) at the readout rate.
+        key = (
+            snapshot.estop,
+            snapshot.drive_active,
+            snapshot.mode,
+            getattr(snapshot, "transition", False),
+            snapshot.lease_holder,
+            snapshot.backend,
+            snapshot.terrain,
+            None if state is None else state.link.connected,
+        )
+        if key != self._status_key or now - self._last_status >= READOUT_PERIOD_S:
+            self._status_key = key
+            self._last_status = now
+            self._status(snapshot)
         if now - self._last_readout >= READOUT_PERIOD_S:
             self._last_readout = now
             self._readouts(snapshot)

@@ -9,10 +9,12 @@ Node names (world frame ``W``: ``z`` up, ground at ``z = 0``; metres):
 ``/robot/seg_<i>/screw``        the screw body, turned about its ``+x`` by the integrated measured screw speed
 ``/robot/seg_<i>/ujoint_*``     U-joint halves (``front`` on the tail side carries the cross, ``rear``)
 ``/robot/seg_0/camera``         the head camera
-``/ghost/seg_<i>``              translucent commanded pose, rooted at the measured head pose
-``/cones/joint_<k>``            U-joint frame (tail-side orientation) of the robot's joint ``k``
-``/cones/joint_<k>/robot``      the robot's joint range (red), ``/doll`` the doll's (blue)
-``/cones/joint_<k>/ray``        the measured joint direction; amber near a limit or the 90 deg singularity
+``/ghost/bodies_rh|lh``         translucent commanded pose, rooted at the measured head pose: one batched mesh
+                                per kind (right/left-handed bodies, ``/ghost/ujoints_front|rear``), one instance
+                                per segment
+``/cones/robot``                the robot's joint ranges (red), one batched instance per joint ``k`` in its U-joint
+                                frame (tail-side orientation); ``/cones/doll`` the doll's (blue)
+``/cones/ray``                  the measured joint directions; amber near a limit or the 90 deg singularity
 ``/doll/root``                  the virtual Voodoo Doll's base, beside the robot's head (planar pose only)
 ``/doll/root/seg_<i>``          doll segments, posed by FK of the doll's angles (scaled)
 ``/doll/root/seg_<k>/gizmo``    the doll's U-joint ``k`` gizmo (see :mod:`app.view.gizmo`)
@@ -20,6 +22,11 @@ Node names (world frame ``W``: ``z`` up, ground at ``z = 0``; metres):
 ``/prediction/icr``             the predicted instantaneous centre of rotation
 ``/prediction/fitted``          the circle fitted to the actual trajectory (simulation)
 ==============================  ==============================================================================
+
+Per frame only what changed is sent: poses are compared with what was last sent in one vectorised check per group
+(:class:`_PoseGroup`, :class:`_BatchGroup`), and everything that moves together without being named per segment
+(ghost, cones, rays) is one batched mesh per kind, so a frame is a few dozen messages (viser sends at most 128 in
+one websocket window: a frame stays one window).
 
 The view never computes kinematics of its own: measured poses come from the snapshot; the commanded ghost and the
 doll are posed by :func:`kinematics.forward_kinematics` in :func:`chain_poses`, the one helper that calls it.
@@ -34,7 +41,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import viser
-import viser.transforms as vtf
 
 from app.snapshot import Snapshot
 from kinematics import SnakeGeometry, SnakePoses, forward_kinematics, joint_direction, planar_pose_to_rotation
@@ -125,8 +131,49 @@ def measured_pose(snapshot: Snapshot, geometry: SnakeGeometry) -> RobotPose:
 
 
 def wxyz_from_matrix(rotations: npt.ArrayLike) -> np.ndarray:
-    """``(..., 4)`` wxyz quaternions from ``(..., 3, 3)`` rotation matrices."""
-    return vtf.SO3.from_matrix(np.asarray(rotations, dtype=float)).wxyz
+    """``(..., 4)`` wxyz unit quaternions (``w >= 0``) from ``(..., 3, 3)`` rotation matrices, vectorised.
+
+    Shepperd's method: each matrix uses the best conditioned of its four candidate formulas.
+    """
+    m = np.asarray(rotations, dtype=float)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    trace = m00 + m11 + m22
+    cand = np.stack([trace, m00, m11, m22], -1)
+    k = np.argmax(cand, axis=-1)
+    q = np.empty((*m.shape[:-2], 4))
+    t = 1.0 + 2.0 * np.take_along_axis(cand, k[..., None], -1)[..., 0] - trace  # 4 * (the big component)^2
+    s = 0.5 / np.sqrt(np.maximum(t, 1e-300))
+    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    s21, s02, s10 = m[..., 2, 1] + m[..., 1, 2], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 0] + m[..., 0, 1]
+    big = 0.25 / s  # = the big component (sqrt(t) / 2)
+    rows = (
+        (big, d21 * s, d02 * s, d10 * s),  # w largest
+        (d21 * s, big, s10 * s, s02 * s),  # x largest
+        (d02 * s, s10 * s, big, s21 * s),  # y largest
+        (d10 * s, s02 * s, s21 * s, big),  # z largest
+    )
+    for case, row in enumerate(rows):
+        sel = k == case
+        if np.any(sel):
+            q[sel] = np.stack([c[sel] for c in row], -1)
+    q *= np.where(q[..., :1] < 0.0, -1.0, 1.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
+    """``(..., 4)`` Hamilton products ``a * b`` of wxyz quaternions (rotation ``b`` first, then ``a``)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )
 
 
 def rotation_x_wxyz(angle: npt.ArrayLike) -> np.ndarray:
@@ -151,21 +198,66 @@ def rotation_between_x(direction: npt.ArrayLike) -> np.ndarray:
     return q
 
 
-class _PoseCache:
-    """Skip pose assignments that changed less than a tolerance (fewer messages to every viewer)."""
+POS_TOL_M = 2e-4
+"""Position changes below this (metres, any axis) are not sent."""
+ROT_TOL = 2e-4
+"""Quaternion changes below this (any component, ``q`` and ``-q`` alike) are not sent."""
 
-    def __init__(self, pos_tol_m: float = 2e-4, rot_tol: float = 2e-4) -> None:
-        self.pos_tol, self.rot_tol = pos_tol_m, rot_tol
+
+def _rot_changed(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``(...)`` bool: quaternions that differ by more than :data:`ROT_TOL` (``q`` and ``-q`` are the same rotation)."""
+    return np.minimum(np.max(np.abs(old - new), axis=-1), np.max(np.abs(old + new), axis=-1)) > ROT_TOL
+
+
+class _PoseCache:
+    """Skip pose assignments of one node that changed less than a tolerance (fewer messages to every viewer)."""
 
     def set(self, handle: viser.SceneNodeHandle, position: np.ndarray | None, wxyz: np.ndarray | None) -> None:
-        if position is not None and np.max(np.abs(handle.position - position)) > self.pos_tol:
+        if position is not None and np.max(np.abs(handle.position - position)) > POS_TOL_M:
             handle.position = position
-        # q and -q are the same rotation.
-        if (
-            wxyz is not None
-            and min(np.max(np.abs(handle.wxyz - wxyz)), np.max(np.abs(handle.wxyz + wxyz))) > self.rot_tol
-        ):
+        if wxyz is not None and _rot_changed(handle.wxyz, wxyz):
             handle.wxyz = wxyz
+
+
+class _PoseGroup:
+    """Poses of several named nodes: one vectorised comparison with their current poses, then only the nodes that
+    moved more than the tolerance are assigned (each assignment is one message to every viewer)."""
+
+    def __init__(self, handles: list[Any]) -> None:
+        self.handles = list(handles)
+
+    def set(self, positions: np.ndarray | None, wxyzs: np.ndarray | None, skip: frozenset[int] = frozenset()) -> None:
+        handles = self.handles
+        if not handles:
+            return
+        if positions is not None:
+            current = np.array([h.position for h in handles])  # read back: the browser may move a gizmo
+            for i in np.flatnonzero(np.max(np.abs(current - positions), axis=-1) > POS_TOL_M):
+                if i not in skip:
+                    handles[i].position = positions[i]
+        if wxyzs is not None:
+            current = np.array([h.wxyz for h in handles])
+            for i in np.flatnonzero(_rot_changed(current, wxyzs)):
+                if i not in skip:
+                    handles[i].wxyz = wxyzs[i]
+
+
+class _BatchGroup:
+    """One batched mesh (one instance per item): the instance poses are re-sent, as one message each for positions
+    and orientations, only when some instance moved more than the tolerance."""
+
+    def __init__(self, handle: viser.BatchedMeshHandle, positions: np.ndarray, wxyzs: np.ndarray) -> None:
+        self.handle = handle
+        self.positions = np.array(positions, dtype=float)
+        self.wxyzs = np.array(wxyzs, dtype=float)
+
+    def set(self, positions: np.ndarray, wxyzs: np.ndarray) -> None:
+        if np.any(np.abs(self.positions - positions) > POS_TOL_M):
+            self.positions = np.array(positions, dtype=float)
+            self.handle.batched_positions = self.positions.astype(np.float32)
+        if np.any(_rot_changed(self.wxyzs, wxyzs)):
+            self.wxyzs = np.array(wxyzs, dtype=float)
+            self.handle.batched_wxyzs = self.wxyzs.astype(np.float32)
 
 
 class SnakeScene:
@@ -190,6 +282,8 @@ class SnakeScene:
         self._trail_chunk_start = 0
         self._terrain: str | None = "__unset__"
         self._ray_warn = np.zeros(geometry.joints, dtype=bool)
+        self._drawn_doll: np.ndarray | None = None
+        self._gizmo_wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (geometry.joints, 1))
         self.doll_angles = np.zeros((geometry.joints, 2))
         """Angles the doll is drawn at, radians."""
         self.gizmos: list[viser.TransformControlsHandle] = []
@@ -218,7 +312,6 @@ class SnakeScene:
         front, rear = meshes.ujoint_half_mesh(g, 1), meshes.ujoint_half_mesh(g, -1)
         self.robot_segments = []
         self.robot_screws = []
-        self.ghost_segments = []
         for i in range(n):
             h = int(g.screw_handedness[i])
             seg = s.add_frame(f"/robot/seg_{i}", show_axes=False)
@@ -226,43 +319,43 @@ class SnakeScene:
             self.robot_screws.append(
                 self._mesh(f"/robot/seg_{i}/screw", screw[h].vertices, screw[h].faces, color=ROBOT_COLOR)
             )
-            ghost = s.add_frame(f"/ghost/seg_{i}", show_axes=False)
-            self.ghost_segments.append(ghost)
-            self._mesh(f"/ghost/seg_{i}/body", screw[h].vertices, screw[h].faces, color=GHOST_COLOR, opacity=0.3)
             if i < n - 1:  # a joint behind this segment: this segment is its head side
                 self._mesh(f"/robot/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=UJOINT_COLOR)
-                self._mesh(f"/ghost/seg_{i}/ujoint_rear", rear.vertices, rear.faces, color=GHOST_COLOR, opacity=0.3)
             if i > 0:  # a joint in front: this segment is its tail side, it carries the cross
                 self._mesh(f"/robot/seg_{i}/ujoint_front", front.vertices, front.faces, color=UJOINT_COLOR)
-                self._mesh(f"/ghost/seg_{i}/ujoint_front", front.vertices, front.faces, color=GHOST_COLOR, opacity=0.3)
         cam = meshes.head_camera_mesh(g)
         self._mesh("/robot/seg_0/camera", cam.vertices, cam.faces, color=(30, 30, 35))
+        self._robot_frames = _PoseGroup(self.robot_segments)
+        self._robot_spin = _PoseGroup(self.robot_screws)
 
-        # Joint-limit cones, one frame per robot joint.
+        # The ghost: one batched mesh per kind, one instance per segment (segment frames, world).
+        s.add_frame("/ghost", show_axes=False)
+        handed = np.asarray(g.screw_handedness, dtype=int)
+        self._ghost_parts: list[tuple[np.ndarray, _BatchGroup]] = []
+        parts = (
+            ("bodies_rh", screw[1], np.flatnonzero(handed == 1)),
+            ("bodies_lh", screw[-1], np.flatnonzero(handed == -1)),
+            ("ujoints_rear", rear, np.arange(0, n - 1)),
+            ("ujoints_front", front, np.arange(1, n)),
+        )
+        for name, mesh, index in parts:
+            if index.size:
+                self._ghost_parts.append((index, self._batch(f"/ghost/{name}", mesh, index.size, GHOST_COLOR, 0.3)))
+
+        # Joint-limit cones and joint rays: one batched mesh each, one instance per robot joint (U-joint frames).
         cone_len = 1.6 * g.screw_radius_m
         robot_cone = meshes.limit_cone_mesh(self.robot_limits.boundary_directions(64), cone_len)
         doll_cone = meshes.limit_cone_mesh(self.doll_limits.boundary_directions(64), cone_len * 0.97)
         ray = meshes.ray_mesh(cone_len * 1.25, 0.004)
-        self.cone_frames, self.rays = [], []
-        for k in range(g.joints):
-            self.cone_frames.append(s.add_frame(f"/cones/joint_{k}", show_axes=False))
-            self._mesh(
-                f"/cones/joint_{k}/robot",
-                robot_cone.vertices,
-                robot_cone.faces,
-                color=ROBOT_CONE_COLOR,
-                opacity=0.18,
-                side="double",
-            )
-            self._mesh(
-                f"/cones/joint_{k}/doll",
-                doll_cone.vertices,
-                doll_cone.faces,
-                color=DOLL_CONE_COLOR,
-                opacity=0.25,
-                side="double",
-            )
-            self.rays.append(self._mesh(f"/cones/joint_{k}/ray", ray.vertices, ray.faces, color=RAY_COLOR))
+        s.add_frame("/cones", show_axes=False)
+        self._cones: list[_BatchGroup] = []
+        self._rays: _BatchGroup | None = None
+        if g.joints:
+            self._cones = [
+                self._batch("/cones/robot", robot_cone, g.joints, ROBOT_CONE_COLOR, 0.18, side="double"),
+                self._batch("/cones/doll", doll_cone, g.joints, DOLL_CONE_COLOR, 0.25, side="double"),
+            ]
+            self._rays = self._batch("/cones/ray", ray, g.joints, RAY_COLOR, None)
 
         # The virtual doll: scaled meshes, one gizmo per U-joint on its head-side segment.
         self.doll_root = s.add_frame("/doll/root", show_axes=False)
@@ -304,6 +397,9 @@ class SnakeScene:
                     scale=DOLL_SCALE,
                 )
 
+        self._doll_frames = _PoseGroup(self.doll_segments)
+        self._gizmo_group = _PoseGroup(self.gizmos)
+
         circle = meshes.unit_circle_segments(128)
         self.prediction_circle = s.add_line_segments(
             "/prediction/circle",
@@ -326,6 +422,26 @@ class SnakeScene:
         """A mesh node without shadows (cheap to render in software WebGL, too)."""
         return self.scene.add_mesh_simple(name, vertices, faces, cast_shadow=False, receive_shadow=False, **kwargs)
 
+    def _batch(
+        self, name: str, mesh: Any, count: int, color: tuple[int, int, int], opacity: float | None, **kwargs: Any
+    ) -> _BatchGroup:
+        """A batched mesh of ``count`` instances, all at the origin until the first frame poses them."""
+        positions, wxyzs = np.zeros((count, 3)), np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))
+        handle = self.scene.add_batched_meshes_simple(
+            name,
+            mesh.vertices,
+            mesh.faces,
+            batched_wxyzs=wxyzs,
+            batched_positions=positions,
+            batched_colors=np.tile(np.asarray(color, dtype=np.uint8), (count, 1)),
+            opacity=opacity,
+            lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
+            **kwargs,
+        )
+        return _BatchGroup(handle, positions, wxyzs)
+
     # ------------------------------------------------------------------------------------------------ posing
     def apply(self, snapshot: Snapshot, doll_angles: np.ndarray | None = None, held: frozenset[int] = frozenset()):
         """Pose every node from one snapshot (call inside ``server.atomic()``).
@@ -344,32 +460,31 @@ class SnakeScene:
         # Screws turn with the measured speed, integrated over the time between the drawn snapshots.
         if state is not None:
             self.screw_angles = np.mod(self.screw_angles + np.asarray(state.screw_speeds) * dt, 2 * math.pi)
-        wxyz = wxyz_from_matrix(pose.rotations)
-        spin = rotation_x_wxyz(self.screw_angles)
-        for i in range(g.segments):
-            self._cache.set(self.robot_segments[i], pose.positions[i], wxyz[i])
-            self._cache.set(self.robot_screws[i], None, spin[i])
-
         # Ghost: the commanded joint targets, rooted at the measured head pose.
         ghost = chain_poses(snapshot.command.joint_targets, g, pose.rotations[0], pose.positions[0])
-        gw = wxyz_from_matrix(ghost.segment_rotations)
-        for i in range(g.segments):
-            self._cache.set(self.ghost_segments[i], ghost.segment_positions[i], gw[i])
+        n = g.segments
+        wxyz_all = wxyz_from_matrix(np.concatenate([pose.rotations, ghost.segment_rotations]))  # one call for both
+        wxyz, gw = wxyz_all[:n], wxyz_all[n:]
+        self._robot_frames.set(pose.positions, wxyz)
+        self._robot_spin.set(None, rotation_x_wxyz(self.screw_angles))
+        for index, part in self._ghost_parts:
+            part.set(ghost.segment_positions[index], gw[index])
 
         # Cones at the measured joints; the ray is the measured joint direction in the joint frame.
-        q = np.asarray(state.joint_angles if state is not None else snapshot.command.joint_targets, dtype=float)
-        joint_pos = pose.positions[:-1] - g.half_pitch_m * pose.rotations[:-1, :, 0]
-        jw = wxyz[1:]
-        ray_w = rotation_between_x(joint_direction(q))
-        warn = (self.robot_limits.distance_to_boundary(q) < WARN_MARGIN_RAD) | (
-            JointLimitSet.distance_to_singularity(q) < WARN_MARGIN_RAD
-        )
-        for k in range(g.joints):
-            self._cache.set(self.cone_frames[k], joint_pos[k], jw[k])
-            self._cache.set(self.rays[k], None, ray_w[k])
-            if warn[k] != self._ray_warn[k]:
-                self.rays[k].color = RAY_WARN_COLOR if warn[k] else RAY_COLOR
-        self._ray_warn = warn
+        if self._rays is not None:
+            q = np.asarray(state.joint_angles if state is not None else snapshot.command.joint_targets, dtype=float)
+            joint_pos = pose.positions[:-1] - g.half_pitch_m * pose.rotations[:-1, :, 0]
+            jw = wxyz[1:]
+            for cone in self._cones:
+                cone.set(joint_pos, jw)
+            self._rays.set(joint_pos, quat_multiply(jw, rotation_between_x(joint_direction(q))))
+            warn = (self.robot_limits.distance_to_boundary(q) < WARN_MARGIN_RAD) | (
+                JointLimitSet.distance_to_singularity(q) < WARN_MARGIN_RAD
+            )
+            if np.any(warn != self._ray_warn):
+                self._ray_warn = warn
+                colors = np.where(warn[:, None], np.array(RAY_WARN_COLOR), np.array(RAY_COLOR)).astype(np.uint8)
+                self._rays.handle.batched_colors = colors
 
         self._apply_doll(pose, doll_angles, held)
         self._apply_prediction(snapshot, pose)
@@ -389,14 +504,14 @@ class SnakeScene:
         self._cache.set(self.doll_root, root, wxyz_from_matrix(r))
         if doll_angles is not None:
             self.doll_angles = np.asarray(doll_angles, dtype=float).copy()
-        doll = chain_poses(self.doll_angles, g, scale=DOLL_SCALE)
-        dw = wxyz_from_matrix(doll.segment_rotations)
-        for i in range(g.segments):
-            self._cache.set(self.doll_segments[i], doll.segment_positions[i], dw[i])
-        gizmo_w = joint_angles_to_gizmo_wxyz(self.doll_angles)
-        for k, gizmo in enumerate(self.gizmos):
-            if k not in held:
-                self._cache.set(gizmo, None, gizmo_w[k])
+        if self._drawn_doll is None or not np.array_equal(self._drawn_doll, self.doll_angles):
+            # Only when the doll's own pose changed does anything under its root move.
+            self._drawn_doll = self.doll_angles.copy()
+            doll = chain_poses(self.doll_angles, g, scale=DOLL_SCALE)
+            self._doll_frames.set(doll.segment_positions, wxyz_from_matrix(doll.segment_rotations))
+            self._gizmo_wxyz = joint_angles_to_gizmo_wxyz(self.doll_angles)
+        # Gizmos every frame: a browser may have turned one (its handle then holds the browser's rotation).
+        self._gizmo_group.set(None, self._gizmo_wxyz, skip=held)
 
     def _apply_prediction(self, snapshot: Snapshot, pose: RobotPose) -> None:
         p = snapshot.predicted

@@ -44,6 +44,8 @@ except ImportError:  # pragma: no cover - the controller always ships app.leases
 
 DOLL_TOUCH_HOLD_S = 0.6
 """After a gizmo drag ends, the doll keeps showing the operator's pose this long before mirroring the snapshot."""
+DOLL_MIRROR_RATE_HZ = 20.0
+"""How often the doll re-reads the snapshot's doll (or commanded) pose when nobody is dragging it."""
 FOLLOW_OFFSET_M = np.array([-1.6, -1.6, 1.3])
 """Initial follow-camera offset from the head, world frame, metres."""
 
@@ -100,6 +102,12 @@ class ViewServer:
         """Scene batches applied so far."""
         self.frame_cpu_s: list[float] = []
         """CPU seconds (thread time) of recent scene batches, for the benchmark (last 1000)."""
+        self.frame_messages: list[int] = []
+        """Messages queued to every viewer by recent scene batches, for the benchmark (last 1000)."""
+        self.frame_messages_total = 0
+        self.frame_count_total = 0
+        self._doll_mirrored_at = -math.inf
+        self._doll_source: np.ndarray | None = None
         self._latest_drawn: Snapshot | None = None
 
     # ------------------------------------------------------------------------------------------------ lifecycle
@@ -202,6 +210,7 @@ class ViewServer:
             self.frame_cpu_s.append(time.thread_time() - cpu0)
             if len(self.frame_cpu_s) > 1000:
                 del self.frame_cpu_s[:500]
+                del self.frame_messages[:500]
             # Coalesce: never more than max_rate_hz batches; sleeping here also lets viser's sender run.
             rest = period - (time.monotonic() - start)
             if rest > 0:
@@ -211,25 +220,48 @@ class ViewServer:
         """Apply one snapshot to the scene and panel in one atomic batch (the view thread calls this)."""
         assert self.server is not None and self.scene is not None and self.panel is not None
         doll = self._doll_angles_for(snapshot)
+        queued0 = self._queued_messages()
         with self.server.atomic():
             self.scene.apply(snapshot, doll, frozenset(self._held_joints))
             self.panel.update(snapshot, plot_due)
             self._follow_cameras()
+        queued = self._queued_messages() - queued0
+        self.frame_messages.append(queued)
+        self.frame_messages_total += queued
+        self.frame_count_total += 1
         self._alarms(snapshot)
         self._latest_drawn = snapshot
         self.frames += 1
 
-    def _doll_angles_for(self, snapshot: Snapshot) -> np.ndarray:
+    def _queued_messages(self) -> int:
+        """Messages queued so far to every viewer (viser's broadcast buffer counter; 0 if it is not there)."""
+        try:
+            return int(self.server._websock_server._broadcast_buffer.message_counter)  # type: ignore[union-attr]
+        except AttributeError:
+            return 0
+
+    def _doll_angles_for(self, snapshot: Snapshot) -> np.ndarray | None:
         """What the doll shows: the operator's pose while (and just after) a drag, else the snapshot's doll
-        angles (the physical doll, or the virtual doll's last input), else the robot's commanded pose."""
-        touched = self._held_joints or time.monotonic() - self._doll_touched_at < DOLL_TOUCH_HOLD_S
+        angles (the physical doll, or the virtual doll's last input), else the robot's commanded pose projected
+        into the doll's limits. Mirroring runs at :data:`DOLL_MIRROR_RATE_HZ`; ``None`` keeps the drawn pose."""
+        now = time.monotonic()
+        touched = self._held_joints or now - self._doll_touched_at < DOLL_TOUCH_HOLD_S
         if touched and self._virtual_doll is not None:
             return self._virtual_doll
+        if self._virtual_doll is not None and now - self._doll_mirrored_at < 1.0 / DOLL_MIRROR_RATE_HZ:
+            return None
+        self._doll_mirrored_at = now
         assert self.scene is not None
         if snapshot.doll_angles is not None:
             q = np.asarray(snapshot.doll_angles, dtype=float)
         else:
-            q = self.scene.doll_limits.project(np.asarray(snapshot.command.joint_targets, dtype=float))
+            source = np.asarray(snapshot.command.joint_targets, dtype=float)
+            if self._virtual_doll is not None and self._doll_source is not None and np.array_equal(
+                source, self._doll_source
+            ):
+                return self._virtual_doll
+            self._doll_source = source.copy()
+            q = self.scene.doll_limits.project(source)
         self._virtual_doll = q.copy()
         return q
 

@@ -54,7 +54,8 @@ def test_page_loads_and_renders_the_robot(page, station, tmp_path) -> None:
     for i in range(n):
         assert f"/robot/seg_{i}" in names and f"/robot/seg_{i}/screw" in names
     for k in range(n - 1):
-        assert f"/cones/joint_{k}/robot" in names and f"/doll/root/seg_{k}/gizmo" in names
+        assert f"/doll/root/seg_{k}/gizmo" in names
+    assert "/cones/robot" in names and "/cones/doll" in names and "/cones/ray" in names  # one batched mesh each
     assert "/prediction/circle" in names and "/ground" in names
     shot = page.screenshot(path=str(tmp_path / "robot.png"))
     # The README's screenshot, kept small (128 colours).
