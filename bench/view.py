@@ -162,7 +162,9 @@ def measure_view(rig: Rig, clients: int, seconds: float, base_pct: float) -> str
     windows = np.asarray([c[0] for c in counts]) / seconds
     updates = np.asarray([c[1] for c in counts]) / seconds
     view_pct = cpu_pct - base_pct
+    verdict = "-" if clients != 10 or rig.geometry.segments != 14 else None
     ok = "OK" if (view_pct < BUDGET_PCT and updates.min() >= 30.0) else "over budget"
+    verdict = verdict or ok
     return (
         f"n={rig.geometry.segments:2d} clients={clients:2d}: view frames {frames / wall:5.1f} Hz, "
         f"view-thread CPU/frame p50 {np.percentile(per, 50):5.2f} ms p99 {np.percentile(per, 99):5.2f} ms, "
@@ -170,7 +172,7 @@ def measure_view(rig: Rig, clients: int, seconds: float, base_pct: float) -> str
         f"max {int(nmsg.max()) if nmsg.size else 0:3d}; process CPU {cpu_pct:5.1f} % = sim+controller "
         f"{base_pct:4.1f} % + view {view_pct:5.1f} % (budget < {BUDGET_PCT:.0f} %); scene updates/client min "
         f"{updates.min():5.1f} mean {updates.mean():5.1f} Hz (budget >= 30), windows/client mean {windows.mean():5.1f} "
-        f"Hz  [{ok if clients == 10 and rig.geometry.segments == 14 else '-'}]"
+        f"Hz, load avg {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs  [{verdict}]"
     )
 
 
