@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from io import BytesIO
@@ -58,8 +59,9 @@ def test_page_loads_and_renders_the_robot(page, station, tmp_path) -> None:
     assert "/cones/robot" in names and "/cones/doll" in names and "/cones/ray" in names  # one batched mesh each
     assert "/prediction/circle" in names and "/ground" in names
     shot = page.screenshot(path=str(tmp_path / "robot.png"))
-    # The README's screenshot, kept small (128 colours).
-    Image.open(BytesIO(shot)).convert("RGB").quantize(colors=128).save(DOCS_SCREENSHOT, optimize=True)
+    if os.environ.get("ARCSNAKE_UPDATE_DOCS_SCREENSHOT") == "1":
+        # Refresh the README's screenshot on request only: a test run must not change the working tree.
+        Image.open(BytesIO(shot)).convert("RGB").quantize(colors=128).save(DOCS_SCREENSHOT, optimize=True)
 
     def canvas_pixels(png: bytes) -> np.ndarray:
         img = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=float)
