@@ -1,24 +1,21 @@
 """Browser fixtures: a real controller served by a real ViewServer, and headless Chromium via Playwright.
 
 Chromium is Debian's ``/usr/bin/chromium``. Without it the browser tests are skipped locally and fail in CI
-(``CI=true``). The robot is the simulator when it is registered; otherwise a minimal echo bridge (telemetry =
-the last command, integrated) stands in so the page can still be exercised end to end.
+(``CI=true``). The robot is the real simulator backend running in real time.
 """
 
 from __future__ import annotations
 
 import os
 import socket
-import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from kinematics import PAPER_ROBOT, SnakeGeometry
-from robot_bridge import ImuReading, LinkHealth, RobotCommand, RobotState
+from robot_bridge import make_backend
 
 CHROMIUM = "/usr/bin/chromium"
 BROWSER_TEST_RATE_HZ = 12.0
@@ -35,69 +32,11 @@ CHROMIUM_ARGS = [
 ]
 
 
-class EchoBridge:
-    """Stand-in robot used only when the simulator backend is not available: telemetry follows the command."""
-
-    name = "echo"
-
-    def __init__(self, geometry: SnakeGeometry) -> None:
-        self.geometry = geometry
-        self._cmd: RobotCommand | None = None
-        self._lock = threading.Lock()
-
-    def connect(self) -> None:
-        """Nothing to open."""
-
-    def send(self, command: RobotCommand) -> None:
-        """Remember the command; the next state reports it as measured."""
-        with self._lock:
-            self._cmd = command
-
-    def latest_state(self) -> RobotState | None:
-        """The last command as telemetry."""
-        with self._lock:
-            cmd = self._cmd
-        n = self.geometry.segments
-        q = np.zeros((n - 1, 2)) if cmd is None else np.asarray(cmd.joint_targets)
-        w = np.zeros(n) if cmd is None else np.asarray(cmd.screw_speeds)
-        imu = ImuReading(np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3)), np.tile([0, 0, 9.81], (n, 1)))
-        return RobotState(
-            stamp=time.monotonic(),
-            joint_angles=q.copy(),
-            joint_velocities=np.zeros_like(q),
-            screw_speeds=w.copy(),
-            imu=imu,
-            joint_currents_a=np.zeros((n - 1, 2)),
-            screw_currents_a=np.abs(w) * 0.1,
-            temperatures_c=np.full(n, 30.0),
-            bus_voltage_v=24.0,
-            joint_faults=(None,) * (n - 1),
-            link=LinkHealth(True, 1.0, 0.0, np.ones(n, dtype=bool)),
-        )
-
-    def subscribe(self, listener: Callable[[RobotState], None]) -> Callable[[], None]:
-        """No push telemetry."""
-        return lambda: None
-
-    def close(self) -> None:
-        """Nothing to close."""
-
-
 def free_port() -> int:
     """A free TCP port on loopback."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _make_bridge(geometry: SnakeGeometry):
-    from robot_bridge import make_backend
-    from robot_bridge.base import BridgeError
-
-    try:
-        return make_backend("sim", geometry)
-    except BridgeError:
-        return EchoBridge(geometry)
 
 
 class Station:
@@ -108,7 +47,7 @@ class Station:
         from app.view import ViewServer
 
         self.geometry = geometry
-        self.bridge = _make_bridge(geometry)
+        self.bridge = make_backend("sim", geometry)
         self.bridge.connect()
         self.controller = Controller(geometry, self.bridge)
         self.controller.start()

@@ -118,6 +118,8 @@ def test_hold_to_drive_turns_screws_and_release_stops_them(page, station, tmp_pa
         page.mouse.up()
     assert wait_until(lambda: not station.snapshot().drive_active, timeout=2)
     assert wait_until(lambda: np.abs(station.snapshot().command.screw_speeds).max() < 1e-6, timeout=5)
+    # ...and the (simulated) screws themselves come to rest.
+    assert wait_until(lambda: np.abs(station.snapshot().state.screw_speeds).max() < 0.05, timeout=5)
 
 
 def test_estop_latches(page, station, tmp_path) -> None:
