@@ -13,8 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .conventions import ujoint_rotation
-
 
 @dataclass(frozen=True)
 class SnakePoses:
@@ -48,6 +46,16 @@ class SnakePoses:
         return out
 
 
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+# R_tail_head = Rz(yaw) Ry(-pitch) (conventions.ujoint_rotation); its transpose, flattened row-major, is
+#   [cy cp, sy cp, sp, -sy, cy, 0, -cy sp, -sy sp, cp] = sign * trig[left] * trig[right]
+# over trig = [cp, cy, sp, sy, 1, 0]
+_RT_LEFT = np.array([1, 3, 2, 3, 1, 5, 1, 3, 0])
+_RT_RIGHT = np.array([0, 0, 4, 4, 4, 4, 2, 2, 4])
+_RT_SIGN = np.array([1.0, 1.0, 1.0, -1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+
+
 def forward_kinematics(
     joint_angles: npt.ArrayLike,
     half_pitch_m: float,
@@ -75,8 +83,15 @@ def forward_kinematics(
     # (the transpose of R_tail_head). The prefix products come from a Hillis-Steele scan: log2(n) batched
     # matmuls instead of n sequential ones.
     prefix = np.empty((*batch, m + 1, 3, 3))
-    prefix[..., 0, :, :] = np.eye(3)
-    prefix[..., 1:, :, :] = np.swapaxes(ujoint_rotation(q), -1, -2)
+    prefix[..., 0, :, :] = _EYE3
+    # r_j = ujoint_rotation(q_j).T, written straight into place: products of gathered [cos, sin, 1, 0] columns
+    # (element by element the same arithmetic as conventions.ujoint_rotation, far fewer numpy calls)
+    trig = np.empty((*batch, m, 6))
+    np.cos(q, out=trig[..., 0:2])  # cos pitch, cos yaw
+    np.sin(q, out=trig[..., 2:4])  # sin pitch, sin yaw
+    trig[..., 4] = 1.0
+    trig[..., 5] = 0.0
+    np.multiply(trig[..., _RT_LEFT] * _RT_SIGN, trig[..., _RT_RIGHT], out=prefix[..., 1:, :, :].reshape(*batch, m, 9))
     step = 1
     while step <= m:
         prefix[..., step:, :, :] = prefix[..., :-step, :, :] @ prefix[..., step:, :, :]

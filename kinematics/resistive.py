@@ -79,34 +79,36 @@ def solve_planar_twist(
     """
     p = np.asarray(positions, dtype=float)
     a = np.asarray(axes, dtype=float)
-    ax, ay = a[..., 0], a[..., 1]
-    x, y = p[..., 0], p[..., 1]
     n = p.shape[-2]
     batch = p.shape[:-2]
     jac = None if extra_jacobian is None else np.asarray(extra_jacobian, dtype=float)  # (..., n, 2, k)
     k = 0 if jac is None else jac.shape[-1]
     dim = 3 + k
     # A = [rows_a; rows_n]: the linear map from the unknowns to each segment's axial and normal velocity.
-    # Filled in place: a handful of assignments is much cheaper than stacking for the small n of a snake.
+    # Filled in place with as few numpy calls as possible: for the small n of a snake each call costs more than
+    # its arithmetic, so stacking is avoided and paired products share one broadcast multiply.
     rows = np.empty((*batch, 2 * n, dim))
-    rows[..., :n, 0] = ax
-    rows[..., :n, 1] = ay
-    rows[..., :n, 2] = ay * x - ax * y
-    rows[..., n:, 0] = -ay
-    rows[..., n:, 1] = ax
-    rows[..., n:, 2] = ax * x + ay * y
+    frame = rows.reshape(*batch, 2, n, dim)[..., :2]  # view: [axes; normals] of the segments, (..., 2, n, 2)
+    frame[..., 0, :, :] = a
+    np.multiply(a[..., ::-1], _NORMAL_SIGN, out=frame[..., 1, :, :])  # normal = (-a_y, a_x)
+    normals = frame[..., 1, :, :]
+    ap = a * p  # (a_x x, a_y y)
+    aq = a * p[..., ::-1]  # (a_x y, a_y x)
+    rows[..., :n, 2] = aq[..., 1] - aq[..., 0]  # a_y x - a_x y
+    rows[..., n:, 2] = ap[..., 0] + ap[..., 1]  # a_x x + a_y y
     if jac is not None:
-        rows[..., :n, 3:] = ax[..., None] * jac[..., 0, :] + ay[..., None] * jac[..., 1, :]
-        rows[..., n:, 3:] = -ay[..., None] * jac[..., 0, :] + ax[..., None] * jac[..., 1, :]
+        along_jac = a[..., :, :, None] * jac  # (..., n, 2, k)
+        rows[..., :n, 3:] = along_jac[..., 0, :] + along_jac[..., 1, :]
+        normal_jac = normals[..., :, :, None] * jac
+        rows[..., n:, 3:] = normal_jac[..., 0, :] + normal_jac[..., 1, :]
     desired = np.empty((*batch, 2 * n))
     desired[..., :n] = desired_axial
     desired[..., n:] = desired_normal
     targets = desired
     if base_velocities is not None:
         b = np.asarray(base_velocities, dtype=float)
-        targets = desired.copy()
-        targets[..., :n] -= ax * b[..., 0] + ay * b[..., 1]
-        targets[..., n:] -= -ay * b[..., 0] + ax * b[..., 1]
+        # minus the known velocities' axial and normal components: frame . b per segment
+        targets = desired - np.add.reduce(frame * b[..., None, :, :], -1).reshape(*batch, 2 * n)
     weights = np.empty((*batch, 2 * n))
     weights[..., :n] = weight_axial
     weights[..., n:] = weight_normal
@@ -114,24 +116,28 @@ def solve_planar_twist(
     weighted_t = np.swapaxes(rows * weights[..., None], -1, -2)  # (..., dim, 2n)
     lhs = weighted_t @ rows
     rhs = weighted_t @ targets[..., None]
-    diagonal = np.einsum("...ii->...i", lhs)  # a writeable view of the diagonal
+    diagonal = lhs.reshape(*batch, dim * dim)[..., :: dim + 1]  # a writeable view of the diagonal
     if k:
         diagonal[..., 3:] += extra_damping
-    scale = diagonal.sum(-1) / dim
-    diagonal += (regularization * np.maximum(scale, 1e-12))[..., None]
+    scale = np.add.reduce(diagonal, -1) / dim
+    if batch:
+        diagonal += (regularization * np.maximum(scale, 1e-12))[..., None]
+    else:
+        diagonal += regularization * max(float(scale), 1e-12)
     u = _solve_3x3(lhs, rhs) if lhs.shape == (3, 3) else np.linalg.solve(lhs, rhs)
     # Velocities of the segments along (axial, normal) and back in the frame.
     along = (rows @ u)[..., 0]
     if base_velocities is not None:
         along = along + (desired - targets)
     va, vn = along[..., :n], along[..., n:]
-    vel = np.empty((*batch, n, 2))
-    vel[..., 0] = ax * va - ay * vn
-    vel[..., 1] = ay * va + ax * vn
+    vel = a * va[..., None] + normals * vn[..., None]  # (a_x va - a_y vn, a_y va + a_x vn)
     error = along - desired
-    residual = (weights * error * error).sum(-1)
+    residual = np.add.reduce(weights * error * error, -1)
     u = u[..., 0]
     return TwistSolution(twist=u[..., :3], extra_rates=u[..., 3:], segment_velocities=vel, residual=residual)
+
+
+_NORMAL_SIGN = np.array([-1.0, 1.0])
 
 
 def _solve_3x3(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
