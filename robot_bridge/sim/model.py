@@ -54,9 +54,13 @@ from .terrain import Terrain
 GRAVITY_M_S2 = 9.81
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (``np.cross`` costs ~15 us of dispatch)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+_UP = _readonly(np.array([0.0, 0.0, 1.0]))
+_EYE3 = _readonly(np.eye(3))
 
 
 def _clip(x: np.ndarray | float, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
@@ -132,6 +136,15 @@ class BodyModel:
         self._ellipse = lim.shape == "ellipse"
         self._mask_tail = np.arange(n)[:, None] > np.arange(n - 1)[None, :]  # (n, n-1): segment i behind joint k
         self._lever_lead = geometry.screw_lead_m / (2.0 * math.pi)
+        # constants of the step (precomputed: each small numpy call costs about a microsecond)
+        self._mask_tail_f = self._mask_tail.astype(float)
+        self._head_side = ~self._mask_tail.T  # (n-1, n): segment i on the head side of joint k
+        self._joint_index = np.arange(n - 1)
+        self._all_touch = _readonly(np.ones(n, dtype=bool))
+        self._normal_sign = np.array([-1.0, 1.0])  # (a_x, a_y)[::-1] * this = normal (-a_y, a_x)
+        self._jac_sign = np.array([1.0, -1.0])[None, :, None]
+        m_seg = geometry.mass_kg / n
+        self._weight_coef = np.array([-m_seg, m_seg])[:, None, None]
         self.reset()
 
     # ------------------------------------------------------------------------------------------- state
@@ -167,7 +180,7 @@ class BodyModel:
         joint_targets: np.ndarray,
         compliant: np.ndarray,
         screw_targets: np.ndarray,
-        frozen_joints: np.ndarray,
+        frozen_joints: np.ndarray | None = None,
     ) -> None:
         """Advance the body by ``dt`` seconds.
 
@@ -176,18 +189,24 @@ class BodyModel:
             joint_targets: ``(n - 1, 2)`` target deflections, rad (clipped to the robot's range).
             compliant: ``(n - 1,)`` bool, back-drivable joints (both axes).
             screw_targets: ``(n,)`` shell speed targets, rad/s.
-            frozen_joints: ``(n - 1,)`` bool, joints that cannot move at all (stuck).
+            frozen_joints: ``(n - 1,)`` bool, joints that cannot move at all (stuck); ``None`` when none are.
+
+        Cost: one step is a few hundred tiny numpy calls, so the code below counts calls (fused expressions,
+        Python floats for scalars, fast paths when no joint is compliant or stuck); the arithmetic is unchanged.
         """
         cfg = self.config
         jc = cfg.joint
+        vmax = jc.max_rate_rad_s
         # 1. screws
         a_s = cfg.screw.max_accel_rad_s2 * dt
-        self.w = self.w + _clip(screw_targets - self.w, -a_s, a_s)
+        w_prev = self.w
+        w = w_prev + _clip(screw_targets - w_prev, -a_s, a_s)
+        self.w = w
         # 2. joints (per axis)
         q_prev, qd_prev = self.q, self.qd
         target = self.clip_limits(np.asarray(joint_targets, dtype=float))
         err = target - q_prev
-        v_des = _clip(jc.position_gain_1_s * err, -jc.max_rate_rad_s, jc.max_rate_rad_s)
+        v_des = _clip(jc.position_gain_1_s * err, -vmax, vmax)
         # stop at the target without overshoot: the fastest rate from which decelerating by a*dt per step still
         # stops within |err| (discrete braking distance v^2 / 2a + v dt / 2)
         half = 0.5 * jc.max_accel_rad_s2 * dt
@@ -195,149 +214,170 @@ class BodyModel:
         v_des = _clip(v_des, -brake, brake)
         a_j = jc.max_accel_rad_s2 * dt
         qd = qd_prev + _clip(v_des - qd_prev, -a_j, a_j)
-        comp = np.asarray(compliant, dtype=bool) & ~frozen_joints
-        # compliant pitch relaxes towards lying flat (on flat ground) at the restoring rate
-        qd[comp, PITCH] = _clip(-q_prev[comp, PITCH] / jc.compliant_restore_time_s * 4.0,
-                                  -jc.max_rate_rad_s, jc.max_rate_rad_s)
-        qd[comp, YAW] = 0.0  # solved below
-        qd[frozen_joints] = 0.0
+        comp = np.asarray(compliant, dtype=bool)
+        frozen_any = frozen_joints is not None and bool(frozen_joints.any())
+        if frozen_any:
+            comp = comp & ~frozen_joints
+        idx = comp.nonzero()[0]
+        comp_any = idx.size > 0
+        if comp_any:
+            # compliant pitch relaxes towards lying flat (on flat ground) at the restoring rate
+            qd[idx, PITCH] = _clip(-q_prev[idx, PITCH] / jc.compliant_restore_time_s * 4.0, -vmax, vmax)
+            qd[idx, YAW] = 0.0  # solved below
+        if frozen_any:
+            qd[frozen_joints] = 0.0
         q = self.clip_limits(q_prev + qd * dt)
         # 3. support of the new shape
         sup = self._support(q)
         # 4. wishes and weights
         tr = self.terrain
+        n = self.n
         p2 = sup.positions_b[:, :2]
         ax = sup.axes_2d
-        nrm = np.stack([-ax[:, 1], ax[:, 0]], -1)
+        frame = np.empty((2, n, 2))  # [axes; normals] of the segments in B
+        frame[0] = ax
+        nrm = np.multiply(ax[:, ::-1], self._normal_sign, out=frame[1])  # (-a_y, a_x)
         load = sup.contact * sup.footprint
-        w = self.w
-        h = self.geometry.handedness
-        desired_axial = tr.nut_efficiency * h * w * self._lever_lead
+        desired = np.empty((2, n))  # [axial; normal] wishes
+        desired_axial = np.multiply(tr.nut_efficiency * self.geometry.handedness * w, self._lever_lead,
+                                    out=desired[0])
         traction, leverage = self._traction_leverage(p2, nrm, w, sup.contact)
-        desired_normal = -w * tr.rolling_radius_m * tr.wheel_share * traction * leverage
+        desired_normal = np.multiply(-w * tr.rolling_radius_m * tr.wheel_share * traction, leverage, out=desired[1])
         weight_a = tr.axial_weight * load
         weight_n = tr.normal_weight * load
-        # joint Jacobian (planar, B frame): a yaw rate at joint k swings the segments behind it about the joint
-        r = p2[:, None, :] - sup.joints_b[None, :, :2]  # (n, n-1, 2)
-        yaw_axis_z = sup.rotations_b[1:, 2, 2]  # up-component of each joint's yaw axis (tail-side z)
-        jac = np.empty((self.n, 2, self.n - 1))
-        jac[:, 0, :] = r[..., 1] * yaw_axis_z
-        jac[:, 1, :] = -r[..., 0] * yaw_axis_z
-        jac *= self._mask_tail[:, None, :]
-        actuated_yaw = np.where(comp, 0.0, qd[:, YAW])
-        restore = np.where(comp, -q_prev[:, YAW] / jc.compliant_restore_time_s, 0.0)
-        base = jac @ (actuated_yaw + restore)  # (n, 2)
-        idx = np.flatnonzero(comp)
-        extra = jac[:, :, idx] if idx.size else None
-        total = float((weight_a + weight_n).sum())
+        # joint Jacobian (planar, B frame): a yaw rate at joint k swings the segments behind it about the joint;
+        # jac[i, :, k] = (r_y, -r_x) * z_k for r = centre i - joint k, z_k the up-component of joint k's yaw axis
+        # (tail-side z), zero for the segments ahead of the joint
+        r = p2[:, :, None] - sup.joints_b[:, :2].T[None]  # (n, 2, n-1)
+        yaw_z = self._mask_tail_f * sup.rotations_b[1:, 2, 2]  # (n, n-1)
+        jac = r[:, ::-1, :] * (yaw_z[:, None, :] * self._jac_sign)
+        yaw_rates = qd[:, YAW]
+        if comp_any:
+            restore = -q_prev[idx, YAW] / jc.compliant_restore_time_s
+            yaw_rates = yaw_rates.copy()
+            yaw_rates[idx] = restore
+            extra = jac[:, :, idx]
+        else:
+            extra = None
+        base = jac @ yaw_rates  # (n, 2)
+        total = float(np.add.reduce(weight_a + weight_n))
         damping = jc.compliant_damping * max(total, 1e-9) * self.geometry.half_pitch_m**2
         # 5. solve
         sol = solve_planar_twist(
             p2, ax, desired_axial, desired_normal, weight_a, weight_n,
             base_velocities=base, extra_jacobian=extra, extra_damping=damping,
         )
-        twist = sol.twist if total > 0 else np.zeros(3)
-        if idx.size:
-            rates = restore[idx] + (sol.extra_rates if total > 0 else 0.0)
-            qd[idx, YAW] = _clip(rates, -jc.max_rate_rad_s, jc.max_rate_rad_s)
-            q[idx, YAW] = q_prev[idx, YAW] + qd[idx, YAW] * dt
+        if total > 0:
+            tx, ty, tw = sol.twist.tolist()
+        else:
+            tx = ty = tw = 0.0
+        if comp_any:
+            rates = restore + sol.extra_rates if total > 0 else restore + 0.0
+            qd[idx, YAW] = rates = _clip(rates, -vmax, vmax)
+            q[idx, YAW] = q_prev[idx, YAW] + rates * dt
             q = self.clip_limits(q)
         # 6. integrate the world pose (midpoint heading)
-        x, y, psi = self.pose
-        mid = psi + 0.5 * twist[2] * dt
+        x, y, psi = self.pose.tolist()
+        mid = psi + 0.5 * tw * dt
         c, s = math.cos(mid), math.sin(mid)
-        self.pose = np.array([x + (c * twist[0] - s * twist[1]) * dt, y + (s * twist[0] + c * twist[1]) * dt,
-                              psi + twist[2] * dt])
-        self.twist = np.asarray(twist, dtype=float)
+        self.pose = np.array([x + (c * tx - s * ty) * dt, y + (s * tx + c * ty) * dt, psi + tw * dt])
+        self.twist = np.array([tx, ty, tw])
         self.joint_accel = (qd - qd_prev) / dt
         self.qd = (q - q_prev) / dt
         self.q = q
         self.support = sup
         self._world = None
         vel = sol.segment_velocities
-        va = (vel * ax).sum(-1)
-        vn = (vel * nrm).sum(-1)
-        self.forces = Forces(vel, va - desired_axial, vn - desired_normal, load, traction, leverage)
+        error = np.add.reduce(vel * frame, -1) - desired  # (2, n): achieved minus wished, [axial; normal]
+        self.forces = Forces(vel, error[0], error[1], load, traction, leverage)
 
     # ------------------------------------------------------------------------------------------- pieces
     def _traction_leverage(
         self, p2: np.ndarray, nrm: np.ndarray, w: np.ndarray, contact: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Traction ``tau`` and leverage ``lambda`` per segment (module docstring, step 4), each ``(n,)``."""
+        """Traction ``tau`` and leverage ``lambda`` per segment (module docstring, step 4), each ``(n,)``.
+
+        Pair quantities (segments ``i`` and ``i + 1``) are summed onto both segments through zero-padded rows:
+        with ``pad = [0, pair, 0]``, ``pad[:-1] + pad[1:]`` is ``pair[i - 1] + pair[i]``.
+        """
         tr = self.terrain
         n = self.n
         drive = -w[:, None] * nrm  # rolling drive directions (unnormalised)
         mag = np.hypot(drive[:, 0], drive[:, 1])
         unit = drive / np.maximum(mag, 1e-12)[:, None]
-        cos_next = (unit[:-1] * unit[1:]).sum(-1)  # (n-1,) between i and i+1
+        cos_next = np.add.reduce(unit[:-1] * unit[1:], -1)  # (n-1,) between i and i+1
         # a weakly spinning neighbour fights (or locks) in proportion to its share of the pair's drive
-        share_next = np.minimum(mag[:-1], mag[1:]) / np.maximum(np.maximum(mag[:-1], mag[1:]), 1e-12)
-        lw = (contact[:-1] & contact[1:]).astype(float)  # both touch
-        co = lw * (cos_next > 0.0)  # co-rolling pairs: they fight through the angle between their drives
-        fight_pair = co * (1.0 - cos_next) * share_next
-        fight_sum = np.zeros(n)
-        co_count = np.zeros(n)
-        fight_sum[:-1] += fight_pair
-        fight_sum[1:] += fight_pair
-        co_count[:-1] += co
-        co_count[1:] += co
-        fight = fight_sum / np.maximum(co_count, 1.0)
+        m0, m1 = mag[:-1], mag[1:]
+        share_next = np.minimum(m0, m1) / np.maximum(np.maximum(m0, m1), 1e-12)
+        pad = np.zeros((4, n + 1))  # rows: fight, co-rolling count, touching-neighbour count, lock
+        lw = pad[2, 1:n]
+        np.logical_and(contact[:-1], contact[1:], out=lw, casting="unsafe")  # both touch (0/1)
+        co = np.multiply(lw, cos_next > 0.0, out=pad[1, 1:n])  # co-rolling pairs fight through their angle
+        np.multiply(co * (1.0 - cos_next), share_next, out=pad[0, 1:n])
+        sums = pad[:3, :-1] + pad[:3, 1:]  # (3, n) fight_sum, co_count, count
+        fight = sums[0] / np.maximum(sums[1], 1.0)
         traction = (1.0 - tr.base_slip) * _clip(1.0 - tr.fight_gain * fight**tr.fight_exponent, 0.0, 1.0)
         if tr.propellable:
             # where the thread engages the medium, neighbours rolling against each other (drives more than
             # 90 deg apart: tunneling's counter-rotating screws) lock each other's rolling (Sec. III-A)
-            lock_pair = lw * (cos_next <= 0.0) * share_next
-            lock = np.zeros(n)
-            lock[:-1] = np.maximum(lock[:-1], lock_pair)
-            lock[1:] = np.maximum(lock[1:], lock_pair)
-            traction = traction * (1.0 - lock)
-        count = np.zeros(n)
-        count[:-1] += lw
-        count[1:] += lw
+            lock_pad = pad[3]
+            np.multiply(lw * (cos_next <= 0.0), share_next, out=lock_pad[1:n])
+            traction = traction * (1.0 - np.maximum(lock_pad[:-1], lock_pad[1:]))
         # lever arm: distance of the touching neighbours' centres from the segment's axis line
         diff = p2[1:] - p2[:-1]  # (n-1, 2) from i to i+1
-        arm_sum = np.zeros(n)
-        arm_sum[:-1] += lw * np.abs((nrm[:-1] * diff).sum(-1))
-        arm_sum[1:] += lw * np.abs((nrm[1:] * diff).sum(-1))
-        arm = arm_sum / np.maximum(count, 1.0)
+        prods = np.empty((2, n - 1, 2))
+        np.multiply(nrm[:-1], diff, out=prods[0])
+        np.multiply(nrm[1:], diff, out=prods[1])
+        arms = lw * np.abs(np.add.reduce(prods, -1))  # (2, n-1): seen from i, seen from i+1
+        arm_pad = np.zeros((2, n))
+        arm_pad[0, :-1] = arms[0]
+        arm_pad[1, 1:] = arms[1]
+        arm = (arm_pad[0] + arm_pad[1]) / np.maximum(sums[2], 1.0)
         need = tr.rolling_resistance * tr.rolling_radius_m
         leverage = _clip((arm / need - 1.0) / self.config.leverage_band, 0.0, 1.0) if need > 0 else np.ones(n)
         return traction, leverage
 
     def _support(self, q: np.ndarray) -> Support:
-        """Ground support and the level frame ``B`` for joint angles ``q`` (module docstring, step 3)."""
+        """Ground support and the level frame ``B`` for joint angles ``q`` (module docstring, step 3).
+
+        The one forward kinematics of the step; its results (in ``B``) serve the contact, the solve, the sensors
+        and the gravity torques.
+        """
         poses = forward_kinematics(q, self.geometry.half_pitch_m)
         pos_h = poses.segment_positions
         rot_h = poses.segment_rotations
-        ups = rot_h[:, :, 2]  # (n, 3) segment z axes in H
-        tol = self.config.contact_tolerance_m
-        contact = np.ones(self.n, dtype=bool)
-        if np.all(q[:, PITCH] == 0.0):  # a planar shape lies flat: every segment touches, normal = head z
-            normal = np.array([0.0, 0.0, 1.0])
+        if not q[:, PITCH].any():  # a planar shape lies flat: every segment touches, normal = head z, B = H
+            contact = self._all_touch
+            self._normal_h = _UP
+            pos_b, rot_b, joints_b, rot_b_h = pos_h, rot_h, poses.joint_positions, _EYE3
         else:
+            ups = rot_h[:, :, 2]  # (n, 3) segment z axes in H
+            tol = self.config.contact_tolerance_m
             normal = self._normal_h
+            contact = self._all_touch
             for _ in range(2):
-                m = ups[contact].sum(0)
+                m = np.add.reduce(ups if contact is self._all_touch else ups[contact], 0)
                 norm = math.sqrt(float(m @ m))
                 normal = m / norm if norm > 1e-9 else normal
                 heights = pos_h @ normal
-                contact = heights - heights.min() < tol
-        self._normal_h = normal
-        ex = np.array([1.0, 0.0, 0.0])
-        xb = ex - normal[0] * normal
-        nx = math.sqrt(float(xb @ xb))
-        xb = xb / nx if nx > 1e-6 else _cross(np.array([0.0, 1.0, 0.0]), normal)
-        yb = _cross(normal, xb)
-        rot_b_h = np.stack([xb, yb, normal])  # rows: B axes in H, so R_B_H maps H vectors into B
-        pos_b = pos_h @ rot_b_h.T
-        rot_b = rot_b_h @ rot_h
-        heights = pos_b[:, 2]
+                contact = heights - np.minimum.reduce(heights) < tol
+            self._normal_h = normal
+            n0, n1, n2 = normal.tolist()
+            xb = (1.0 - n0 * n0, -n0 * n1, -n0 * n2)
+            nx = math.sqrt(xb[0] * xb[0] + xb[1] * xb[1] + xb[2] * xb[2])
+            # (head axis along the normal: use y x normal)
+            xb = (xb[0] / nx, xb[1] / nx, xb[2] / nx) if nx > 1e-6 else (n2, 0.0, -n0)
+            yb = (n1 * xb[2] - n2 * xb[1], n2 * xb[0] - n0 * xb[2], n0 * xb[1] - n1 * xb[0])
+            rot_b_h = np.array([xb, yb, (n0, n1, n2)])  # rows: B axes in H, so R_B_H maps H vectors into B
+            rot_b_h_t = rot_b_h.T
+            pos_b = pos_h @ rot_b_h_t
+            rot_b = rot_b_h @ rot_h
+            joints_b = poses.joint_positions @ rot_b_h_t
         rest = self.geometry.blade_tip_radius_m if self.config.rest_on_blades else self.geometry.screw_radius_m
-        height_head = rest - float(heights.min())
+        height_head = rest - float(np.minimum.reduce(pos_b[:, 2]))
         axes3 = rot_b[:, :, 0]
         horiz = np.hypot(axes3[:, 0], axes3[:, 1])
         axes2 = axes3[:, :2] / np.maximum(horiz, 1e-9)[:, None]
-        joints_b = poses.joint_positions @ rot_b_h.T
         return Support(contact, pos_b, rot_b, rot_b_h, height_head, axes2, horiz, joints_b)
 
     # ------------------------------------------------------------------------------------------- outputs
@@ -345,14 +385,12 @@ class BodyModel:
         """``(positions (n, 3), rotations (n, 3, 3))`` of the segments in the world frame (cached per step)."""
         if self._world is not None:
             return self._world
-        x, y, psi = self.pose
+        x, y, psi = self.pose.tolist()
         c, s = math.cos(psi), math.sin(psi)
         rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         sup = self.support
         pos = sup.positions_b @ rz.T
-        pos[:, 0] += x
-        pos[:, 1] += y
-        pos[:, 2] += sup.height_head_m
+        pos += np.array([x, y, sup.height_head_m])
         self._world = (pos, rz @ sup.rotations_b)
         return self._world
 
@@ -364,24 +402,24 @@ class BodyModel:
         """
         sup = self.support
         n = self.n
-        if sup.contact.all():
-            return np.zeros((n - 1, 2))
-        m_seg = self.geometry.mass_kg / n  # Table I: 6.1 kg over n segments
-        pos = sup.positions_b
-        joints = sup.joints_b
-        head_side = ~self._mask_tail.T  # (n-1, n): segment i on the head side of joint k
         contact = sup.contact
-        head_free = ~(head_side & contact).any(1)
-        tail_free = ~(~head_side & contact).any(1)
-        r = pos[None, :, :] - joints[:, None, :]  # (n-1, n, 3)
-        # moment of weight (0, 0, -m g) at r: (-r_y m g, r_x m g, 0)
-        mx = -r[..., 1] * m_seg * GRAVITY_M_S2
-        my = r[..., 0] * m_seg * GRAVITY_M_S2
-        hang = (head_side & head_free[:, None]) | (~head_side & tail_free[:, None])
-        moment = np.stack([(mx * hang).sum(1), (my * hang).sum(1), np.zeros(n - 1)], -1)  # (n-1, 3)
+        if contact is self._all_touch or contact.all():
+            return np.zeros((n - 1, 2))
+        touching = contact.nonzero()[0]
+        # the head side of joint k (segments 0..k) is free for k < first touching segment, the tail side
+        # (k+1..n-1) for k >= the last one
+        k = self._joint_index
+        hang = np.where(self._head_side, (k < touching[0])[:, None], (k >= touching[-1])[:, None])  # (n-1, n)
+        r = sup.positions_b[:, :2].T[:, None, :] - sup.joints_b[:, :2].T[:, :, None]  # (2, n-1, n) x, y
+        # moment of weight (0, 0, -m g) at r: (-r_y m g, r_x m g, 0); m = 6.1 kg / n (Table I)
+        weight = r[::-1] * self._weight_coef * GRAVITY_M_S2
+        moment = np.add.reduce(weight * hang, -1).T  # (n-1, 2) x, y (z is 0)
         rot_tail = sup.rotations_b[1:]  # joint frames oriented as the tail-side segment
         yaw = self.q[:, YAW]
-        pitch_axis_tail = np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], -1)
-        pitch_axis = np.einsum("kij,kj->ki", rot_tail, pitch_axis_tail)
-        yaw_axis = rot_tail[:, :, 2]
-        return np.stack([(moment * pitch_axis).sum(-1), (moment * yaw_axis).sum(-1)], -1)
+        axes = np.empty((n - 1, 2, 2))  # rows: (x, y) of the pitch axis Rtail (-sin yaw, cos yaw, 0), yaw axis
+        pitch_tail = np.zeros((n - 1, 3))
+        pitch_tail[:, 0] = -np.sin(yaw)
+        pitch_tail[:, 1] = np.cos(yaw)
+        axes[:, 0] = np.einsum("kij,kj->ki", rot_tail, pitch_tail)[:, :2]
+        axes[:, 1] = rot_tail[:, :2, 2]
+        return np.add.reduce(axes * moment[:, None, :], -1)
