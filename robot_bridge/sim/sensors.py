@@ -26,6 +26,14 @@ from kinematics import SnakeGeometry
 from .config import SimConfig
 from .model import GRAVITY_M_S2, BodyModel, _clip
 
+# sign patterns of the quaternion magnitudes from the diagonal: 1 + s0 m00 + s1 m11 + s2 m22 for w, x, y, z
+_DIAG_SIGNS = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]).T  # (3, 4)
+_FLAT_DIAG = np.array([0, 4, 8])  # m00, m11, m22 in a flattened 3x3
+_FLAT_PLUS, _FLAT_MINUS = np.array([7, 2, 3]), np.array([5, 6, 1])  # m21 - m12, m02 - m20, m10 - m01: signs of x, y, z
+# Hamilton product p * d: component i is sum_j p[j] * d[_HAM_INDEX[i, j]] * _HAM_SIGN[i, j] (terms in textbook order)
+_HAM_INDEX = np.array([0, 1, 2, 3, 1, 0, 3, 2, 2, 3, 0, 1, 3, 2, 1, 0])
+_HAM_SIGN = np.array([[1, -1, -1, -1], [1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1]], dtype=float)
+
 
 def quat_wxyz_from_matrix(rot: np.ndarray) -> np.ndarray:
     """Unit quaternions ``(..., 4)`` (w, x, y, z, ``w >= 0``) from rotation matrices ``(..., 3, 3)``.
@@ -34,17 +42,13 @@ def quat_wxyz_from_matrix(rot: np.ndarray) -> np.ndarray:
     accurate to ~1e-8 for proper rotations and branch-free, hence cheap over segments.
     """
     r = np.asarray(rot, dtype=float)
-    m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
-    q = np.empty((*r.shape[:-2], 4))
-    q[..., 0] = 1.0 + m00 + m11 + m22
-    q[..., 1] = 1.0 + m00 - m11 - m22
-    q[..., 2] = 1.0 - m00 + m11 - m22
-    q[..., 3] = 1.0 - m00 - m11 + m22
+    flat = r.reshape(*r.shape[:-2], 9)
+    d = flat[..., _FLAT_DIAG]
+    s = _DIAG_SIGNS
+    q = 1.0 + d[..., 0:1] * s[0] + d[..., 1:2] * s[1] + d[..., 2:3] * s[2]
     q = 0.5 * np.sqrt(np.maximum(q, 0.0))
-    q[..., 1] = np.copysign(q[..., 1], r[..., 2, 1] - r[..., 1, 2])
-    q[..., 2] = np.copysign(q[..., 2], r[..., 0, 2] - r[..., 2, 0])
-    q[..., 3] = np.copysign(q[..., 3], r[..., 1, 0] - r[..., 0, 1])
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    q[..., 1:] = np.copysign(q[..., 1:], flat[..., _FLAT_PLUS] - flat[..., _FLAT_MINUS])
+    return q / np.sqrt(np.add.reduce(q * q, -1, keepdims=True))
 
 
 @dataclass
@@ -70,6 +74,11 @@ class SensorModel:
         self.geometry = geometry
         self.config = config
         self.rng = rng
+        cfg = config.sensors
+        self._joint_lsb = 2.0 * math.pi / (1 << cfg.joint_encoder_bits)
+        self._lead = geometry.screw_lead_m / (2.0 * math.pi)
+        self._imu_noise = np.array([cfg.imu_gyro_noise_rad_s, cfg.imu_accel_noise_m_s2])[:, None, None]
+        self._imu_lsb = np.array([cfg.imu_gyro_lsb_rad_s, cfg.imu_accel_lsb_m_s2])[:, None, None]
         self.reset()
 
     def reset(self) -> None:
@@ -86,19 +95,22 @@ class SensorModel:
         cfg = self.config
         tr = body.terrain
         f = body.forces
-        normal_load = f.load / max(float(f.load.sum()), 1e-9) * self.geometry.mass_kg * GRAVITY_M_S2  # N
+        normal_load = f.load / max(float(np.add.reduce(f.load)), 1e-9) * self.geometry.mass_kg * GRAVITY_M_S2  # N
         # Traction the shell transmits: the speed mismatch in each direction saturates at mu * N (a stiff
         # friction law, 5 cm/s of mismatch to saturate), rolling along the normal, pushing along the axis.
         sat = tr.friction_coefficient * normal_load
-        f_n = sat * _clip(f.normal_error / 0.05, -1.0, 1.0) * (tr.normal_weight > 0)
-        f_a = sat * _clip(f.axial_error / 0.05, -1.0, 1.0) * (tr.axial_weight > 0)
         spin = np.sign(body.w)
-        lead = self.geometry.screw_lead_m / (2.0 * math.pi)
-        torque = (
-            np.abs(f_n) * tr.rolling_radius_m * tr.wheel_share
-            + np.abs(f_a) * lead * (tr.nut_efficiency > 0)
-            + tr.rolling_resistance * normal_load * tr.rolling_radius_m * 0.1
-        ) * spin
+        # torque = rolling + axial push + rolling resistance, summed in that order (terms that are zero on this
+        # terrain are skipped)
+        torque = None
+        if tr.normal_weight > 0 and tr.rolling_radius_m * tr.wheel_share != 0:
+            torque = np.abs(sat * _clip(f.normal_error / 0.05, -1.0, 1.0)) * tr.rolling_radius_m * tr.wheel_share
+        if tr.axial_weight > 0 and tr.nut_efficiency > 0:
+            push = np.abs(sat * _clip(f.axial_error / 0.05, -1.0, 1.0)) * self._lead
+            torque = push if torque is None else torque + push
+        resist = tr.rolling_resistance * normal_load * tr.rolling_radius_m * 0.1
+        torque = resist if torque is None else torque + resist
+        torque = torque * spin
         sc = cfg.screw
         screw = (sc.no_load_current_a * spin + torque / sc.continuous_torque_nm * sc.continuous_current_a)
         jc = cfg.joint
@@ -110,7 +122,7 @@ class SensorModel:
         """Advance the first-order thermal model by ``dt`` seconds (joint ``k`` is driven by segment ``k + 1``)."""
         el = self.config.electrical
         sq = screw_currents**2
-        sq[1:] += (joint_currents**2).sum(-1)
+        sq[1:] += np.add.reduce(joint_currents**2, -1)
         power = el.idle_power_w + el.loss_resistance_ohm * sq
         steady = el.ambient_c + el.thermal_resistance_k_w * power
         alpha = 1.0 - math.exp(-dt / el.thermal_time_constant_s)
@@ -120,71 +132,60 @@ class SensorModel:
     def read(self, body: BodyModel, dt: float) -> Readings:
         """Sample every sensor once (after a step of ``dt`` seconds); advances the thermal model."""
         cfg = self.config.sensors
-        rng = self.rng
         n = self.geometry.segments
         joint_i, screw_i = self.currents(body)
         self.update_thermal(dt, joint_i, screw_i)
         m = n - 1
-        # one draw for every noise source, in a fixed order (cheaper than a dozen small draws)
-        z = rng.standard_normal(6 * m + 12 * n + 1)
-        z_q, z_qd, z_ji = (z[i * 2 * m : (i + 1) * 2 * m].reshape(m, 2) for i in range(3))
-        rest = z[6 * m :]
-        z_w, z_si, z_t = rest[:n], rest[n : 2 * n], rest[2 * n : 3 * n]
-        z_rot, z_gyro, z_acc = (rest[3 * n + 3 * n * i : 6 * n + 3 * n * i].reshape(n, 3) for i in range(3))
-        z_v = float(rest[-1])
+        # one draw for every noise source, in a fixed order (cheaper than a dozen small draws):
+        # q, qd, joint currents (m x 2 each), screw speed, screw current, temperature (n each),
+        # IMU orientation, gyro, accelerometer (n x 3 each), bus voltage
+        z = self.rng.standard_normal(6 * m + 12 * n + 1)
+        z_joint = z[: 6 * m].reshape(3, m, 2)
+        z_seg = z[6 * m : 6 * m + 3 * n].reshape(3, n)
+        z_imu = z[6 * m + 3 * n : -1].reshape(3, n, 3)
+        z_v = float(z[-1])
         # encoders
-        lsb = 2.0 * math.pi / (1 << cfg.joint_encoder_bits)
-        q = np.round((body.q + z_q * (cfg.joint_encoder_noise_counts * lsb)) / lsb) * lsb
-        qd = body.qd + z_qd * cfg.joint_rate_noise_rad_s
+        lsb = self._joint_lsb
+        q = np.round((body.q + z_joint[0] * (cfg.joint_encoder_noise_counts * lsb)) / lsb) * lsb
+        qd = body.qd + z_joint[1] * cfg.joint_rate_noise_rad_s
         w_lsb = 2.0 * math.pi / self.config.screw.encoder_counts_per_rev / dt
-        w = np.round((body.w + z_w * cfg.screw_rate_noise_rad_s) / w_lsb) * w_lsb
-        # IMU
+        w = np.round((body.w + z_seg[0] * cfg.screw_rate_noise_rad_s) / w_lsb) * w_lsb
+        # IMU: rates and specific force into one (2, n, 3) block, noised and quantised together
         pos, rot = body.world_poses()
+        imu = np.empty((2, n, 3))
+        gyro, accel = imu[0], imu[1]
         if self._prev_rot is None:
-            omega = np.zeros((n, 3))
+            gyro[:] = 0.0
             vel = np.zeros((n, 3))
             acc = np.zeros((n, 3))
         else:
-            delta = np.swapaxes(self._prev_rot, -1, -2) @ rot  # body-frame rotation over the step
-            omega = np.empty((n, 3))
-            omega[:, 0] = delta[:, 2, 1] - delta[:, 1, 2]
-            omega[:, 1] = delta[:, 0, 2] - delta[:, 2, 0]
-            omega[:, 2] = delta[:, 1, 0] - delta[:, 0, 1]
-            omega *= 0.5 / dt
+            delta = (np.swapaxes(self._prev_rot, -1, -2) @ rot).reshape(n, 9)  # body-frame rotation over the step
+            np.multiply(delta[:, _FLAT_PLUS] - delta[:, _FLAT_MINUS], 0.5 / dt, out=gyro)
             vel = (pos - self._prev_pos) / dt
             acc = np.zeros((n, 3)) if self._prev_vel is None else (vel - self._prev_vel) / dt
         self._prev_rot, self._prev_pos, self._prev_vel = rot, pos, vel
         acc[:, 2] += GRAVITY_M_S2  # specific force: what an accelerometer reads
-        accel_body = np.einsum("nji,nj->ni", rot, acc)
-        quat = _perturb(quat_wxyz_from_matrix(rot), z_rot * cfg.imu_orientation_noise_rad)
-        gyro = omega + z_gyro * cfg.imu_gyro_noise_rad_s
-        gyro = np.round(gyro / cfg.imu_gyro_lsb_rad_s) * cfg.imu_gyro_lsb_rad_s
-        accel = accel_body + z_acc * cfg.imu_accel_noise_m_s2
-        accel = np.round(accel / cfg.imu_accel_lsb_m_s2) * cfg.imu_accel_lsb_m_s2
+        np.einsum("nji,nj->ni", rot, acc, out=accel)
+        quat = _perturb(quat_wxyz_from_matrix(rot), z_imu[0] * cfg.imu_orientation_noise_rad)
+        imu += z_imu[1:] * self._imu_noise
+        imu = np.round(imu / self._imu_lsb) * self._imu_lsb
         # currents, temperature, voltage
-        ji = joint_i + z_ji * cfg.current_noise_a
-        si = screw_i + z_si * cfg.current_noise_a
-        temps = self.temperatures + z_t * cfg.temperature_noise_c
+        ji = joint_i + z_joint[2] * cfg.current_noise_a
+        si = screw_i + z_seg[1] * cfg.current_noise_a
+        temps = self.temperatures + z_seg[2] * cfg.temperature_noise_c
         el = self.config.electrical
-        total = float(np.abs(joint_i).sum() + np.abs(screw_i).sum()) + n * el.idle_power_w / el.bus_voltage_v
+        total = float(np.add.reduce(np.abs(joint_i), None) + np.add.reduce(np.abs(screw_i))) + (
+            n * el.idle_power_w / el.bus_voltage_v)
         volts = el.bus_voltage_v - el.bus_resistance_ohm * total + z_v * cfg.voltage_noise_v
-        return Readings(q, qd, w, quat, gyro, accel, ji, si, np.round(temps, 1), round(volts, 2))
+        return Readings(q, qd, w, quat, imu[0], imu[1], ji, si, np.round(temps, 1), round(volts, 2))
 
 
 def _perturb(quat: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     """Compose unit quaternions ``(n, 4)`` with small body-frame rotations ``(n, 3)`` (rad)."""
-    half = 0.5 * rotvec
-    dq = np.concatenate([np.ones((quat.shape[0], 1)), half], -1)
-    dq /= np.linalg.norm(dq, axis=-1, keepdims=True)
-    w1, x1, y1, z1 = quat.T
-    w2, x2, y2, z2 = dq.T
-    out = np.stack(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ],
-        -1,
-    )
+    n = quat.shape[0]
+    dq = np.empty((n, 4))
+    dq[:, 0] = 1.0
+    np.multiply(rotvec, 0.5, out=dq[:, 1:])
+    dq /= np.sqrt(np.add.reduce(dq * dq, -1, keepdims=True))
+    out = np.add.reduce(quat[:, None, :] * dq[:, _HAM_INDEX].reshape(n, 4, 4) * _HAM_SIGN, -1)  # quat * dq
     return out * np.where(out[:, :1] < 0, -1.0, 1.0)
