@@ -152,7 +152,7 @@ class SimBackend:
             if state is None:
                 return None
             age = max(0.0, self._now_sim() + self._epoch - state.stamp) + self._up_delay_s
-        return replace(state, link=replace(state.link, data_age_s=age))
+        return _with_data_age(state, age)
 
     def subscribe(self, listener: StateListener) -> Callable[[], None]:
         """Call ``listener(state)`` after every published step (from the stepping thread)."""
@@ -293,7 +293,7 @@ class SimBackend:
             assert isinstance(arrived, RobotCommand)
             prev = self._applied
             # an offline segment hears nothing: its screw and its U-joint keep the old command
-            if faults.offline.any():
+            if faults.any_offline:
                 seg = faults.offline
                 jnt = seg[1:]
                 q = np.where(jnt[:, None], prev.joint_targets, arrived.joint_targets)
@@ -302,34 +302,36 @@ class SimBackend:
                 arrived = RobotCommand(q, comp, w, arrived.stamp, arrived.robot_state)
             self._applied = arrived
         cmd = self._applied
-        targets = np.array(cmd.joint_targets, dtype=float)
-        compliant = np.array(cmd.compliant, dtype=bool)
-        screws = np.array(cmd.screw_speeds, dtype=float)
+        # the command's arrays are private copies (send) that nothing writes to: used as they are
+        targets, compliant, screws = cmd.joint_targets, cmd.compliant, cmd.screw_speeds
         if cmd.robot_state == "stop":
             targets = self._held_q
-            compliant[:] = False
-            screws[:] = 0.0
+            compliant = np.zeros_like(compliant)
+            screws = np.zeros_like(screws)
         elif cmd.robot_state == "off":
-            compliant[:] = True
-            screws[:] = 0.0
+            compliant = np.ones_like(compliant)
+            screws = np.zeros_like(screws)
         else:
-            self._held_q = body.q.copy()
+            self._held_q = body.q  # body.step replaces body.q, never writes into it
         # faults override: an offline segment's screw stops and its joint holds; a joint without a valid
         # encoder holds where it is; a stuck joint cannot move at all
-        hold = faults.offline[1:] | faults.dropout
-        if hold.any():
+        if faults.any_offline or faults.any_dropout:
+            hold = faults.offline[1:] | faults.dropout
             targets = np.where(hold[:, None], body.q, targets)
             compliant = compliant & ~hold
-        screws = np.where(faults.offline, 0.0, screws)
-        body.step(dt, targets, compliant, screws, faults.stuck)
+        if faults.any_offline:
+            screws = np.where(faults.offline, 0.0, screws)
+        stuck = faults.stuck if faults.any_stuck else None
+        body.step(dt, targets, compliant, screws, stuck)
         self._time = t_end
         r = self._sensors.read(body, dt)
         stamp = self._epoch + t_end
-        online = ~faults.offline
-        q_meas = np.where(faults.dropout[:, None], self._last_good_q, r.joint_angles)
+        q_meas, qd_meas = r.joint_angles, r.joint_velocities
+        if faults.any_dropout:
+            q_meas = np.where(faults.dropout[:, None], self._last_good_q, q_meas)
+            qd_meas = np.where(faults.dropout[:, None], 0.0, qd_meas)
         self._last_good_q = q_meas
-        qd_meas = np.where(faults.dropout[:, None], 0.0, r.joint_velocities)
-        if faults.offline.any():
+        if faults.any_offline:
             off, off_j = faults.offline, faults.offline[1:]
             nan = np.nan
             q_meas = np.where(off_j[:, None], nan, q_meas)
@@ -345,27 +347,23 @@ class SimBackend:
         if link.lost():
             return None
         pos, rot = body.world_poses()
+        # positional construction of the frozen records (same fields, a fraction of the keyword cost)
         state = RobotState(
-            stamp=stamp,
-            joint_angles=q_meas,
-            joint_velocities=qd_meas,
-            screw_speeds=r.screw_speeds,
-            imu=ImuReading(r.orientation_wxyz, r.angular_velocity, r.linear_acceleration),
-            joint_currents_a=r.joint_currents_a,
-            screw_currents_a=r.screw_currents_a,
-            temperatures_c=r.temperatures_c,
-            bus_voltage_v=r.bus_voltage_v,
-            joint_faults=faults.joint_faults(),
-            link=LinkHealth(
-                connected=bool(online.all()) and not self._closed,
-                round_trip_ms=round_trip,
-                data_age_s=self._up_delay_s,
-                segments_online=online,
-                dropped_messages=link.dropped,
-            ),
-            segment_positions_world=pos,
-            segment_rotations_world=rot,
-            compliant=body_compliant(compliant, faults.stuck),
+            stamp,
+            q_meas,
+            qd_meas,
+            r.screw_speeds,
+            ImuReading(r.orientation_wxyz, r.angular_velocity, r.linear_acceleration),
+            r.joint_currents_a,
+            r.screw_currents_a,
+            r.temperatures_c,
+            r.bus_voltage_v,
+            faults.texts,
+            LinkHealth(not faults.any_offline and not self._closed, round_trip, self._up_delay_s, ~faults.offline,
+                       link.dropped),
+            pos,
+            rot,
+            compliant & ~faults.stuck if faults.any_stuck else compliant.copy(),
         )
         self._state = state
         return state
@@ -391,3 +389,18 @@ class SimBackend:
 def body_compliant(compliant: np.ndarray, stuck: np.ndarray) -> np.ndarray:
     """``(n - 1,)`` which joints are back-drivable right now (a stuck joint is not)."""
     return np.asarray(compliant, dtype=bool) & ~np.asarray(stuck, dtype=bool)
+
+
+def _with_data_age(state: RobotState, age_s: float) -> RobotState:
+    """``replace(state, link=replace(state.link, data_age_s=age_s))`` without ``dataclasses.replace``'s cost.
+
+    Both records are frozen dataclasses without ``__post_init__``: a shallow copy of their fields is exactly what
+    ``replace`` builds, at a tenth of the price (the app reads the state every tick).
+    """
+    link = object.__new__(LinkHealth)
+    link.__dict__.update(state.link.__dict__)
+    link.__dict__["data_age_s"] = age_s
+    out = object.__new__(RobotState)
+    out.__dict__.update(state.__dict__)
+    out.__dict__["link"] = link
+    return out

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -37,6 +38,26 @@ class ActiveFaults:
     stuck: np.ndarray
     dropout: np.ndarray
     offline: np.ndarray
+
+    @cached_property
+    def any_stuck(self) -> bool:
+        """Whether any joint is stuck."""
+        return bool(self.stuck.any())
+
+    @cached_property
+    def any_dropout(self) -> bool:
+        """Whether any joint encoder has dropped out."""
+        return bool(self.dropout.any())
+
+    @cached_property
+    def any_offline(self) -> bool:
+        """Whether any segment is offline."""
+        return bool(self.offline.any())
+
+    @cached_property
+    def texts(self) -> tuple[str | None, ...]:
+        """:meth:`joint_faults`, computed once per snapshot."""
+        return self.joint_faults()
 
     def joint_faults(self) -> tuple[str | None, ...]:
         """Per-joint fault text for :class:`robot_bridge.RobotState` (the first that applies)."""
@@ -72,6 +93,7 @@ class LinkEmulator:
         self._stuck = np.zeros(n - 1, dtype=bool)
         self._dropout = np.zeros(n - 1, dtype=bool)
         self._offline = np.zeros(n, dtype=bool)
+        self._snapshot: ActiveFaults | None = None
 
     # ------------------------------------------------------------------------------------------- latency
     @property
@@ -130,7 +152,9 @@ class LinkEmulator:
         if not 0 <= index < target.shape[0]:
             what = "segment" if kind == "segment_offline" else "joint"
             raise ValueError(f"{kind}: {what} index {index} out of range 0..{target.shape[0] - 1}")
-        target[index] = True
+        if not target[index]:
+            target[index] = True
+            self._snapshot = None
 
     def clear(self, kind: str | None = None) -> None:
         """Clear all faults (or those of one kind), including scheduled ones."""
@@ -140,9 +164,15 @@ class LinkEmulator:
             self._dropout[:] = False
         if kind in (None, "segment_offline"):
             self._offline[:] = False
+        self._snapshot = None
         self._scheduled = [f for f in self._scheduled if kind is not None and f.kind != kind]
 
     @property
     def faults(self) -> ActiveFaults:
-        """Snapshot of the active faults."""
-        return ActiveFaults(self._stuck.copy(), self._dropout.copy(), self._offline.copy())
+        """Snapshot of the active faults (the same object until a fault starts or is cleared)."""
+        if self._snapshot is None:
+            masks = [m.copy() for m in (self._stuck, self._dropout, self._offline)]
+            for m in masks:
+                m.setflags(write=False)
+            self._snapshot = ActiveFaults(*masks)
+        return self._snapshot
