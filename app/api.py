@@ -24,6 +24,7 @@ import contextlib
 import hmac
 import json
 import logging
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Annotated, Any, Protocol
@@ -290,8 +291,7 @@ def create_app(station: StationLike) -> FastAPI:
         n_j = geometry.joints
         if len(body.pitch) != n_j or len(body.yaw) != n_j:
             raise ControlError(
-                f"pitch and yaw: expected {n_j} numbers each (one per joint), got {len(body.pitch)} and "
-                f"{len(body.yaw)}"
+                f"pitch and yaw: expected {n_j} numbers each (one per joint), got {len(body.pitch)} and {len(body.yaw)}"
             )
         angles = [[p, y] for p, y in zip(body.pitch, body.yaw, strict=True)]
         controller.set_puppet_joints(angles, body.mask, "api", token)
@@ -331,14 +331,23 @@ def create_app(station: StationLike) -> FastAPI:
         except (WebSocketDisconnect, RuntimeError):
             pass  # client went away (RuntimeError: send after close)
 
+    doll_streams: list[WebSocket] = []  # at most one: two dolls interleaving would fight over the joints
+
     @api.websocket("/doll")
     async def ws_doll(ws: WebSocket) -> None:
         secret = controller.config.operator_secret
         given = ws.query_params.get("secret")
+        # Accept first, then close with a code and a reason: a refusal before the handshake reaches the client as
+        # a bare HTTP 403 without the reason.
+        await ws.accept()
         if secret is not None and not (given and hmac.compare_digest(given.encode(), secret.encode())):
             await ws.close(code=1008, reason="this station needs ?secret=<operator secret> for the doll stream")
             return
-        await ws.accept()
+        if doll_streams or getattr(station, "doll_feeder", None) is not None:
+            await ws.close(code=1013, reason="another doll already drives this station; stop it first")
+            return
+        doll_streams.append(ws)
+        last_error: tuple[str, float] | None = None
         try:
             while True:
                 message = await ws.receive()
@@ -350,9 +359,17 @@ def create_app(station: StationLike) -> FastAPI:
                 try:
                     controller.submit_doll_frame(data)
                 except ControlError as exc:
-                    await ws.send_text(json.dumps({"error": str(exc), "code": exc.code}))
+                    # Answer every malformed message; a state the doll keeps hitting at its frame rate (too far from
+                    # the robot, late, out of order) is answered once a second.
+                    now = time.monotonic()
+                    repeat = last_error is not None and last_error[0] == exc.code and now - last_error[1] <= 1.0
+                    if exc.code == "invalid" or not repeat:
+                        last_error = (exc.code, now)
+                        await ws.send_text(json.dumps({"error": str(exc), "code": exc.code}))
         except (WebSocketDisconnect, RuntimeError):
             pass
+        finally:
+            doll_streams.remove(ws)
 
     app.include_router(api)
     return app

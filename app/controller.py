@@ -48,8 +48,10 @@ from typing import Any, Literal
 import numpy as np
 
 from kinematics import SnakeGeometry, predict_motion
-from kinematics.limits import doll_limit_set, robot_limit_set
+from kinematics.limits import JointLimitSet, doll_limit_set, robot_limit_set
 from robot_bridge import RobotBridge, RobotCommand, RobotState
+from voodoo.doll import DollFrame
+from voodoo.stream import HELLO_TYPE, MAX_MESSAGE_BYTES, DollStreamError, parse_doll_frame
 
 from .fit import TrajectoryFitter
 from .leases import ControlError, LeaseConflict, LeaseError, LeaseManager
@@ -275,6 +277,10 @@ class Controller:
         self._gait_time = 0.0
         self._gait_epoch = -1
         self._alarm_hold = False
+        self._doll_seq: int | None = None
+        self._doll_offset = math.inf  # min(arrival - doll stamp) since the stream's hello, seconds
+        self._engaged: tuple[int, str | None] | None = None
+        """(mode epoch, puppet source) whose input the puppet mode follows; ``None`` until it matched the robot."""
         self._fitter = TrajectoryFitter(window_s=config.fit_window_s)
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -307,6 +313,27 @@ class Controller:
             self._thread.join(timeout=5.0)
             self._thread = None
 
+    def shutdown_hold(self) -> RobotCommand | None:
+        """Send one last hold (screws 0, joints at the last command) through the safety filter, after :meth:`stop`.
+
+        Returns:
+            The command sent, or ``None`` when nothing was ever sent (there is no pose to hold).
+
+        Raises:
+            RuntimeError: the tick thread still runs (the hold would race a tick).
+        """
+        if self.running:
+            raise RuntimeError("stop the control tick before the shutdown hold")
+        prev = self._prev
+        if prev is None:
+            return None
+        result = self.safety.apply(
+            prev.joint_targets, np.zeros_like(prev.screw_speeds), prev, dt=0.0, stamp=self._clock(), hold=True
+        )
+        self.bridge.send(result.command)
+        self._prev = result.command
+        return result.command
+
     @property
     def running(self) -> bool:
         """Whether the tick thread runs."""
@@ -323,7 +350,7 @@ class Controller:
             now = time.monotonic()
             if now - deadline > period:
                 self.overruns += 1
-                deadline = now  # skip missed ticks rather than bursting to catch up
+                deadline = now + period  # skip missed ticks: never burst (a burst tick would have dt ~ 0)
             self._stop.wait(max(0.0, deadline - now))
 
     # ------------------------------------------------------------------------------------------ snapshots
@@ -412,22 +439,40 @@ class Controller:
             robot = self._prev.joint_targets
         else:
             return
-        doll = np.asarray(it.puppet_angles, dtype=float)
-        if it.puppet_source in ("virtual", "doll"):
-            doll = self.doll_limits.project(doll)
-        gap = np.abs(doll - robot)
-        if it.puppet_mask is not None:
-            gap[~it.puppet_mask] = 0.0
-        k, axis = np.unravel_index(int(np.argmax(gap)), gap.shape)
-        gap_deg = math.degrees(float(gap[k, axis]))
-        if gap_deg > self.config.puppet_engage_tolerance_deg:
-            raise ControlError(
-                f"move the doll to match the robot before engaging puppet mode: the largest joint gap is "
-                f"{gap_deg:.1f} deg at joint {int(k)} {'pitch' if axis == 0 else 'yaw'} "
-                f"(at most {self.config.puppet_engage_tolerance_deg:g} deg)",
-                status=409,
-                code="doll_mismatch",
-            )
+        message = _engagement_gap(
+            it.puppet_angles,
+            it.puppet_mask,
+            robot,
+            self.doll_limits if it.puppet_source in ("virtual", "doll") else None,
+            self.config.puppet_engage_tolerance_deg,
+        )
+        if message is not None:
+            raise ControlError(message, status=409, code="doll_mismatch")
+
+    def _puppet_mismatch(self, intent: _Intent, commanded: np.ndarray) -> str | None:
+        """Re-check engagement whenever the puppet input changes hands (tick thread only).
+
+        ``set_mode`` refuses a far doll at engagement; this closes the other doors: the first input after
+        engagement, a switch of input source mid-puppet (API -> doll, virtual -> doll), and doll frames resuming
+        after a stale hold. Until the input matches the commanded pose within the tolerance, the robot holds with
+        an alarm naming the largest gap (``puppet_engage="ramp"`` follows at the rate limit instead).
+
+        Returns:
+            The alarm message while the input is far from the robot, else ``None``.
+        """
+        key = (intent.mode_epoch, intent.puppet_source)
+        if intent.puppet_angles is None or self.config.puppet_engage == "ramp" or self._engaged == key:
+            return None
+        message = _engagement_gap(
+            intent.puppet_angles,
+            intent.puppet_mask,
+            commanded,
+            self.doll_limits if intent.puppet_source in ("virtual", "doll") else None,
+            self.config.puppet_engage_tolerance_deg,
+        )
+        if message is None:
+            self._engaged = key
+        return message
 
     def set_drive(
         self,
@@ -538,10 +583,34 @@ class Controller:
     ) -> None:
         q.setflags(write=False)
         with self._lock:
+            it = self._intent
+            now = self._clock()
+            if it.mode == "puppet" and source != it.puppet_source:
+                if (
+                    it.puppet_source == "doll"
+                    and source != "doll"
+                    and now - it.puppet_stamp <= self.config.doll_timeout_s
+                ):
+                    raise ControlError(
+                        "the physical doll is streaming and drives puppet mode; stop its stream (or leave puppet "
+                        "mode) to puppet from here",
+                        status=409,
+                        code="doll_streaming",
+                    )
+                if self._prev is not None and self.config.puppet_engage == "refuse":
+                    message = _engagement_gap(
+                        q,
+                        mask,
+                        self._prev.joint_targets,
+                        self.doll_limits if source in ("virtual", "doll") else None,
+                        self.config.puppet_engage_tolerance_deg,
+                    )
+                    if message is not None:
+                        raise ControlError(message, status=409, code="doll_mismatch")
             self._intent.puppet_angles = q
             self._intent.puppet_mask = mask
             self._intent.puppet_source = source
-            self._intent.puppet_stamp = self._clock()
+            self._intent.puppet_stamp = now
             self._intent.doll_faults = faults
 
     def submit_doll_frame(self, frame: Any) -> np.ndarray | None:
@@ -555,14 +624,37 @@ class Controller:
         Returns:
             ``(n - 1, 2)`` the doll's joint angles, radians, as recorded; ``None`` for the stream's hello.
 
+        A frame that arrives out of order (its ``seq`` not above the last one since the hello), or late by the
+        doll's own clock (more than ``doll_timeout_s`` behind the best arrival seen since the hello: a TCP backlog),
+        is dropped with an error; the robot then holds through the stale-doll alarm if no fresh frame follows.
+
         Raises:
-            ControlError: the frame is malformed or does not fit this robot.
+            ControlError: the frame is malformed, does not fit this robot, is out of order or late.
         """
+        arrival = self._clock()
         parsed = _parse_doll_frame(frame, self.geometry)
-        if parsed is None:
-            return None
-        angles, healthy, faults = parsed
-        q, m = self._validate_puppet(angles, healthy, "doll")
+        with self._lock:
+            if parsed is None:  # hello: a new stream starts its own sequence and clock
+                self._doll_seq, self._doll_offset = None, math.inf
+                return None
+            if parsed.seq is not None:
+                if self._doll_seq is not None and parsed.seq <= self._doll_seq:
+                    raise ControlError(
+                        f"doll frame {parsed.seq} arrived after frame {self._doll_seq}: dropped",
+                        code="doll_out_of_order",
+                    )
+                self._doll_seq = parsed.seq
+            offset = arrival - float(parsed.stamp)  # doll clock -> station clock, plus the link's delay
+            self._doll_offset = min(self._doll_offset, offset)
+            late = offset - self._doll_offset
+            if late > self.config.doll_timeout_s:
+                raise ControlError(
+                    f"doll frame {parsed.seq} is {late * 1000:.0f} ms late by the doll's clock: dropped",
+                    code="doll_late",
+                )
+        texts = parsed.faults or (None,) * len(parsed.healthy)
+        faults = tuple((f or "fault") if not ok else None for ok, f in zip(parsed.healthy, texts, strict=True))
+        q, m = self._validate_puppet(parsed.angles, np.asarray(parsed.healthy, dtype=bool), "doll")
         self._store_puppet(q, m, "doll", faults)
         return q
 
@@ -667,12 +759,16 @@ class Controller:
                 faults = ", ".join(f"joint {k}: {f}" for k, f in enumerate(state.joint_faults) if f is not None)
                 alarms.append(Alarm("joint_fault", f"joint fault ({faults}): holding", "error"))
                 alarm_hold = True
-            if not state.link.connected:
-                alarms.append(Alarm("link_down", "the robot link reports a disconnect", "warning"))
+            offline = [i for i, ok in enumerate(np.asarray(state.link.segments_online, dtype=bool)) if not ok]
+            if not state.link.connected or offline:
+                where = f" (segments offline: {', '.join(map(str, offline))})" if offline else ""
+                alarms.append(Alarm("link_down", f"the robot link reports a disconnect{where}: holding", "error"))
+                alarm_hold = True
         if intent.mode == "puppet" and intent.puppet_source == "doll":
             # The physical doll drives the joints 1:1: a silent stream or a joint it cannot read holds the robot.
             doll_age = now - intent.puppet_stamp
             if doll_age > cfg.doll_timeout_s:
+                self._engaged = None  # frames resuming after a gap must match the robot again
                 alarms.append(
                     Alarm(
                         "doll_stale",
@@ -685,6 +781,11 @@ class Controller:
             bad = [f"joint {k}: {f}" for k, f in enumerate(intent.doll_faults) if f is not None]
             if bad:
                 alarms.append(Alarm("doll_fault", f"doll sensor fault ({', '.join(bad)}): holding", "error"))
+                alarm_hold = True
+        if intent.mode == "puppet" and self._prev is not None and not alarm_hold:
+            mismatch = self._puppet_mismatch(intent, self._prev.joint_targets)
+            if mismatch is not None:
+                alarms.append(Alarm("doll_mismatch", mismatch, "error"))
                 alarm_hold = True
         if alarm_hold and not self._alarm_hold:
             # An alarm releases the drive: the operator presses again once it clears.
@@ -841,25 +942,57 @@ class Controller:
         )
 
 
-def _parse_doll_frame(frame: Any, geometry: SnakeGeometry) -> tuple[Any, Any, tuple[str | None, ...]] | None:
+def _engagement_gap(
+    puppet: np.ndarray,
+    mask: np.ndarray | None,
+    robot: np.ndarray,
+    doll_limits: JointLimitSet | None,
+    tolerance_deg: float,
+) -> str | None:
+    """ "Move the doll to match" message when the puppet input is far from the robot's pose, else ``None``.
+
+    Args:
+        puppet: ``(n - 1, 2)`` puppet input, radians (projected into ``doll_limits`` when given, as the filter will).
+        mask: ``(n - 1,)`` rows the input means, or ``None`` for all.
+        robot: ``(n - 1, 2)`` the robot's pose (measured or commanded), radians.
+        doll_limits: the doll's limit set for doll input, ``None`` for API input.
+        tolerance_deg: the largest gap that engages, degrees.
+    """
+    target = np.asarray(puppet, dtype=float)
+    if doll_limits is not None:
+        target = doll_limits.project(target)
+    gap = np.abs(target - np.asarray(robot, dtype=float))
+    gap = np.where(np.isfinite(gap), gap, np.inf)  # a NaN pose never counts as matching
+    if mask is not None:
+        gap[~np.asarray(mask, dtype=bool)] = 0.0
+    k, axis = np.unravel_index(int(np.argmax(gap)), gap.shape)
+    gap_deg = math.degrees(float(gap[k, axis]))
+    if gap_deg <= tolerance_deg:
+        return None
+    return (
+        f"move the doll to match the robot before engaging puppet mode: the largest joint gap is "
+        f"{gap_deg:.1f} deg at joint {int(k)} {'pitch' if axis == 0 else 'yaw'} (at most {tolerance_deg:g} deg)"
+    )
+
+
+def _parse_doll_frame(frame: Any, geometry: SnakeGeometry) -> DollFrame | None:
     """Parse one message of the doll stream with :func:`voodoo.stream.parse_doll_frame`.
 
     Returns:
-        ``(angles, mask, faults)`` for a ``doll_frame`` (the mask is the frame's ``healthy``: an unhealthy joint
-        keeps its command, and its fault text holds the robot with an alarm), or ``None`` for a ``doll_hello``
-        whose joint count matches.
+        The frame (an unhealthy joint keeps its command, and its fault text holds the robot with an alarm), or
+        ``None`` for a ``doll_hello`` whose joint count matches.
 
     Raises:
         ControlError: a malformed message, or one for another joint count.
     """
-    from voodoo.stream import HELLO_TYPE, DollStreamError, parse_doll_frame
-
     data = frame
     if isinstance(frame, bytes | bytearray | str):
+        if len(frame) > MAX_MESSAGE_BYTES:  # before parsing: a huge or deeply nested message costs nothing
+            raise ControlError(f"bad doll message: {len(frame)} bytes; at most {MAX_MESSAGE_BYTES} expected")
         try:
             data = json.loads(frame, parse_constant=_reject_json_constant)
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ControlError(f"bad doll message: not JSON ({exc})") from None
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+            raise ControlError(f"bad doll message: not JSON ({type(exc).__name__}: {exc})") from None
     if isinstance(data, dict) and data.get("type") == HELLO_TYPE:
         joints = data.get("joints")
         if joints != geometry.joints:
@@ -868,12 +1001,9 @@ def _parse_doll_frame(frame: Any, geometry: SnakeGeometry) -> tuple[Any, Any, tu
             )
         return None
     try:
-        parsed = parse_doll_frame(data, geometry.joints)
+        return parse_doll_frame(data, geometry.joints)
     except DollStreamError as exc:
         raise ControlError(f"bad doll frame: {exc}") from None
-    texts = parsed.faults or (None,) * len(parsed.healthy)
-    faults = tuple((f or "fault") if not ok else None for ok, f in zip(parsed.healthy, texts, strict=True))
-    return np.asarray(parsed.angles, dtype=float), np.asarray(parsed.healthy, dtype=bool), faults
 
 
 def _reject_json_constant(name: str) -> Any:

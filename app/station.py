@@ -36,7 +36,7 @@ from typing import Any
 import uvicorn
 
 from kinematics import PAPER_ROBOT, SnakeGeometry, load_geometry
-from robot_bridge import RobotBridge, RobotCommand, make_backend
+from robot_bridge import RobotBridge, make_backend
 
 from .controller import Controller, ControllerConfig
 
@@ -290,10 +290,9 @@ class Station:
             with contextlib.suppress(Exception):
                 self.doll_feeder.stop()
         self.controller.stop()
-        snap = self.controller.latest_snapshot()
-        if snap is not None and snap.command_sent:
+        if not self.controller.running:
             with contextlib.suppress(Exception):
-                self.bridge.send(RobotCommand.hold(snap.command.joint_targets, snap.stamp))
+                self.controller.shutdown_hold()
         with contextlib.suppress(Exception):
             self.bridge.close()
         if self._socket is not None:

@@ -71,8 +71,16 @@ def h() -> Iterator[Harness]:
 
 def intent_fingerprint(c: Controller) -> tuple:
     it = c._intent
-    return (it.mode, it.shape, it.speed, it.drive_stamp, it.estop, it.transition,
-            None if it.puppet_angles is None else it.puppet_angles.tobytes(), it.sim_ops)
+    return (
+        it.mode,
+        it.shape,
+        it.speed,
+        it.drive_stamp,
+        it.estop,
+        it.transition,
+        None if it.puppet_angles is None else it.puppet_angles.tobytes(),
+        it.sim_ops,
+    )
 
 
 def test_nothing_is_sent_before_the_first_telemetry(h: Harness) -> None:
@@ -328,8 +336,11 @@ def test_the_tick_thread_runs_on_deadlines_and_stops() -> None:
 
 def test_config_that_cannot_stop_in_250_ms_is_refused() -> None:
     with pytest.raises(ValueError, match=r"0\.25 s hold-to-run"):
-        Controller(K.PAPER_ROBOT, make_backend("sim", K.PAPER_ROBOT, realtime=False),
-                   config=ControllerConfig(heartbeat_timeout_s=0.24))
+        Controller(
+            K.PAPER_ROBOT,
+            make_backend("sim", K.PAPER_ROBOT, realtime=False),
+            config=ControllerConfig(heartbeat_timeout_s=0.24),
+        )
 
 
 @pytest.mark.parametrize(
@@ -362,3 +373,98 @@ def test_prediction_shows_the_circle_before_driving(h: Harness, mode: str, param
 def test_hold_mode_predicts_nothing(h: Harness) -> None:
     snap = h.tick(5)
     assert snap.mode == "hold" and snap.predicted.turning_radius_m is None and not snap.predicted.nominal_drive
+
+
+@pytest.mark.parametrize("segment", [0, 2])
+def test_an_offline_segment_holds_the_robot(h: Harness, segment: int) -> None:
+    h.tick(3)
+    h.controller.set_mode("tunneling", {"turning_radius_m": 0.5}, h.token)
+    snap = h.tick(100, drive={"speed": 0.5})
+    assert np.any(snap.command.screw_speeds) and snap.drive_active
+    h.sim.inject_fault("segment_offline", segment)
+    snap = h.tick(3, drive={"speed": 0.5})
+    assert "link_down" in {a.code for a in snap.alarms}
+    assert not snap.drive_active and not np.any(snap.command.screw_speeds)
+
+
+def _doll_message(angles: np.ndarray, seq: int, stamp: float) -> dict:
+    n = angles.shape[0]
+    return {
+        "type": "doll_frame",
+        "seq": seq,
+        "stamp": stamp,
+        "angles": angles.tolist(),
+        "healthy": [True] * n,
+        "faults": [None] * n,
+    }
+
+
+def test_a_far_source_cannot_take_over_puppet_mode(h: Harness) -> None:
+    h.tick(3)
+    zeros = np.zeros((h.geometry.joints, 2))
+    h.controller.set_puppet_joints(zeros, source="api", token=h.token)
+    h.controller.set_mode("puppet", None, h.token)
+    h.tick(5)
+    far = zeros.copy()
+    far[1, 1] = 0.8  # 46 deg from the robot
+    h.controller.submit_doll_frame({"type": "doll_hello", "joints": h.geometry.joints})
+    with pytest.raises(ControlError, match="move the doll to match") as err:
+        h.controller.submit_doll_frame(_doll_message(far, 1, 0.0))
+    assert err.value.status == 409
+    snap = h.tick(5)
+    np.testing.assert_allclose(snap.command.joint_targets, zeros, atol=1e-12)
+    # A doll that matches takes over; then the API may not puppet while it streams.
+    h.controller.submit_doll_frame(_doll_message(zeros + 0.01, 2, 0.01))
+    h.tick(2)
+    with pytest.raises(ControlError, match="physical doll is streaming") as err:
+        h.controller.set_puppet_joints(zeros, source="api", token=h.token)
+    assert err.value.code == "doll_streaming"
+
+
+def test_doll_frames_resuming_far_away_after_a_gap_hold_until_matched(h: Harness) -> None:
+    h.tick(3)
+    zeros = np.zeros((h.geometry.joints, 2))
+    h.controller.submit_doll_frame({"type": "doll_hello", "joints": h.geometry.joints})
+    h.controller.submit_doll_frame(_doll_message(zeros, 1, 0.0))
+    h.controller.set_mode("puppet", None, h.token)
+    h.tick(2)
+    h.tick(30)  # 0.4 s without frames: stale
+    assert "doll_stale" in {a.code for a in h.controller.latest_snapshot().alarms}
+    far = zeros.copy()
+    far[0, 1] = 0.9
+    h.controller.submit_doll_frame(_doll_message(far, 2, 0.5))
+    snap = h.tick()
+    assert "doll_mismatch" in {a.code for a in snap.alarms}
+    np.testing.assert_allclose(snap.command.joint_targets, zeros, atol=1e-12)
+    h.controller.submit_doll_frame(_doll_message(zeros + 0.02, 3, 0.52))
+    snap = h.tick()
+    assert not {"doll_mismatch", "doll_stale"} & {a.code for a in snap.alarms}
+
+
+def test_doll_frames_out_of_order_late_or_oversized_are_dropped(h: Harness) -> None:
+    h.tick(3)
+    zeros = np.zeros((h.geometry.joints, 2))
+    c = h.controller
+    c.submit_doll_frame({"type": "doll_hello", "joints": h.geometry.joints})
+    c.submit_doll_frame(_doll_message(zeros, 5, 100.0))
+    with pytest.raises(ControlError, match="arrived after frame 5"):
+        c.submit_doll_frame(_doll_message(zeros + 0.1, 4, 100.01))
+    h.clock.advance(1.0)  # the next frame arrives 1 s later but was stamped 10 ms after the last: a backlog
+    with pytest.raises(ControlError, match="late by the doll's clock"):
+        c.submit_doll_frame(_doll_message(zeros + 0.1, 6, 100.01))
+    with pytest.raises(ControlError, match="at most"):
+        c.submit_doll_frame("[" * 100_000)
+    with pytest.raises(ControlError, match="not JSON"):
+        c.submit_doll_frame("[" * 5_000 + "]" * 5_000)
+    np.testing.assert_allclose(c._intent.puppet_angles, zeros)
+
+
+def test_shutdown_hold_goes_through_the_filter(h: Harness) -> None:
+    h.tick(3)
+    h.controller.set_mode("tunneling", {"turning_radius_m": 0.5}, h.token)
+    snap = h.tick(100, drive={"speed": 0.5})
+    assert np.any(snap.command.screw_speeds)
+    command = h.controller.shutdown_hold()
+    assert command is not None and command.robot_state == "stop" and not np.any(command.screw_speeds)
+    np.testing.assert_allclose(command.joint_targets, snap.command.joint_targets)
+    assert h.sent[-1] is command

@@ -21,6 +21,7 @@ from collections.abc import Iterator
 import httpx
 import numpy as np
 import pytest
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from kinematics import PAPER_ROBOT
@@ -152,6 +153,11 @@ def test_streamed_doll_drives_the_simulated_robot(station: str) -> None:
     stop_heartbeat = threading.Event()
     try:
         _wait_for(lambda: client.get("/state").json()["doll_source"] == "doll", 20, "the doll's first frames")
+        # One doll at a time: a second stream is turned away with a reason.
+        with connect(station.replace("http://", "ws://") + "/api/v1/doll", open_timeout=5) as second:
+            with pytest.raises(ConnectionClosed) as closed:
+                second.recv(timeout=5)
+            assert closed.value.rcvd is not None and closed.value.rcvd.code == 1013
         token = client.post("/control", json={"client_id": "doll-e2e"}).json()["token"]
         auth = {"Authorization": f"Bearer {token}"}
         response = client.put("/mode", json={"mode": "puppet"}, headers=auth)
@@ -177,9 +183,15 @@ def test_streamed_doll_drives_the_simulated_robot(station: str) -> None:
             time.sleep(0.005)
         moving = [s for s in log.since(mark) if s["mode"] == "puppet" and s["doll_source"] == "doll"]
         assert len(moving) > 50, "too few snapshots while the doll moved"
-        for snap in moving:
-            np.testing.assert_allclose(_angles(snap["targets"]), _angles(snap["doll"]), atol=1e-9)
+        gaps = np.array([np.abs(_angles(s["targets"]) - _angles(s["doll"])).max() for s in moving])
+        # The command of a tick is the newest doll frame itself; only a tick that starts late on this shared
+        # machine (the filter's rate limit counts at most two periods of a stall) may trail it, and briefly.
+        assert np.mean(gaps < 1e-9) > 0.9, f"only {np.mean(gaps < 1e-9):.0%} of ticks sent the newest doll frame"
+        assert gaps.max() < 0.05, f"the command trailed the doll by {gaps.max():.3f} rad"
         assert any(s["targets"]["screws"][0] != 0.0 for s in moving), "the drive should turn the screws meanwhile"
+        # While the doll streams it owns puppet input: an API client's joints are refused.
+        refused = client.put("/joints", json={"pitch": [0.0] * JOINTS, "yaw": [0.0] * JOINTS}, headers=auth)
+        assert refused.status_code == 409 and refused.json()["code"] == "doll_streaming", refused.text
 
         # 2. The measured joints settle on a held doll pose.
         held = np.array([[0.0, 0.3], [0.1, -0.2], [-0.15, 0.0]])

@@ -147,9 +147,7 @@ def predict_report(
             assert joints_deg is not None
             q_deg = np.asarray(joints_deg, dtype=float)
             if q_deg.shape != (n - 1, 2):
-                raise PredictError(
-                    f"--joints: {n} segments need {n - 1} joints of 'pitch,yaw', got {q_deg.shape[0]}"
-                )
+                raise PredictError(f"--joints: {n} segments need {n - 1} joints of 'pitch,yaw', got {q_deg.shape[0]}")
             q = np.radians(q_deg)
             limits = K.robot_limit_set(geometry)
             outside = np.flatnonzero(~limits.contains(q))
