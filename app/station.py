@@ -46,6 +46,10 @@ SECRET_ENV = "ARCSNAKE_TOKEN"
 """Environment variable holding the operator secret (alternative to ``--token``)."""
 
 
+STREAM_SEND_BUFFER_BYTES = 64 * 1024
+"""Kernel send buffer of every API connection (the API's answers are a few kB; a snapshot is about 5 kB)."""
+
+
 class StationError(RuntimeError):
     """The station cannot start as asked; the message says why and what to do."""
 
@@ -208,6 +212,9 @@ class Station:
             self._start_view()
             self._socket = socket.socket(socket.AF_INET6 if ":" in self.options.host else socket.AF_INET)
             self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            # Accepted sockets inherit this: a viewer that stops reading can only have about a dozen snapshots in
+            # flight (kernel buffer plus the WebSocket write limit) before the stream starts dropping old ones.
+            self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, STREAM_SEND_BUFFER_BYTES)
             self._socket.bind((self.options.host, self.options.port))
             self._socket.listen(128)
             self.api_port = int(self._socket.getsockname()[1])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -170,18 +171,27 @@ def test_stream_sends_snapshots_in_order(station: Station) -> None:
 
 
 def test_a_slow_stream_client_skips_snapshots_and_does_not_slow_the_tick(station: Station, http: httpx.Client) -> None:
-    with stream(station) as slow:
+    # A small receive window and message queue on our side and no compression (a deflated snapshot is a tenth of its
+    # size, so buffers would hold seconds of them), so that what piles up is the server's business.
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8192)  # before connecting: it sets the window scale
+    sock.connect(("127.0.0.1", station.api_port))
+    url = station.api_url.replace("http", "ws") + "/api/v1/stream"
+    with ws_connect(url, sock=sock, open_timeout=10, max_queue=2, compression=None) as slow:
         first = json.loads(slow.recv(timeout=10))["seq"]
         before = state(http)["seq"]
-        time.sleep(1.0)  # not reading at all: the tick goes on
+        time.sleep(3.0)  # not reading at all: the tick goes on
         after = state(http)["seq"]
         assert after - before >= 20
         # Draining the socket quickly catches up to the present: old snapshots were dropped, not queued.
-        latest = first
+        latest, received = first, 0
         deadline = time.monotonic() + 5.0
         while latest < after and time.monotonic() < deadline:
             latest = json.loads(slow.recv(timeout=10))["seq"]
+            received += 1
         assert latest >= after
+        # Had the snapshots been queued, every one of them would have had to come through first.
+        assert received < (after - first) / 2, f"{received} messages for {after - first} snapshots: queued"
 
 
 # ----------------------------------------------------------------------------------------- driving
@@ -396,9 +406,12 @@ def test_the_doll_websocket_takes_frames_and_answers_bad_ones(
 ) -> None:
     url = station.api_url.replace("http", "ws") + "/api/v1/doll"
     frame = {
-        "type": "doll_frame", "seq": 0, "stamp": 1.0,
+        "type": "doll_frame",
+        "seq": 0,
+        "stamp": 1.0,
         "angles": [[0.0, 0.1], [0.05, 0.0], [0.0, -0.1]],
-        "healthy": [True, True, True], "faults": [None, None, None],
+        "healthy": [True, True, True],
+        "faults": [None, None, None],
     }
     with ws_connect(url, open_timeout=10) as ws:
         ws.send(json.dumps({"type": "doll_hello", "version": 1, "joints": 3, "name": "test doll"}))

@@ -184,8 +184,7 @@ def test_a_joint_fault_raises_an_alarm_and_holds(h: Harness) -> None:
     h.tick(80, drive={"speed": 0.5})
     h.sim.inject_fault("encoder_dropout", 1)
     snap = h.tick(5, drive={"speed": 0.5})
-    if not snap.state.has_fault:
-        pytest.skip("this simulator fault is not reported as a joint fault")
+    assert snap.state.has_fault, "the simulator must report an encoder dropout as a joint fault"
     assert any(a.code == "joint_fault" for a in snap.alarms)
     assert np.all(snap.command.screw_speeds == 0.0)
 
