@@ -47,8 +47,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from kinematics import SnakeGeometry, predict_motion
+from kinematics import MotionPrediction, SnakeGeometry, predict_motion
 from kinematics.limits import JointLimitSet, doll_limit_set, robot_limit_set
+from kinematics.planar import m_config_turning_radius
 from robot_bridge import RobotBridge, RobotCommand, RobotState
 from voodoo.doll import DollFrame
 from voodoo.stream import HELLO_TYPE, MAX_MESSAGE_BYTES, DollStreamError, parse_doll_frame
@@ -892,7 +893,7 @@ class Controller:
         pred = predict_motion(self.geometry, command.joint_targets, screws, regime)
         predicted = Prediction(
             pred.twist,
-            pred.turning_radius_m,
+            _radius_for_mode(intent.mode, pred),
             pred.icr,
             _to_world(head_pose, pred.icr),
             pred.segment_velocities,
@@ -902,7 +903,11 @@ class Controller:
         if state is not None:
             meas = predict_motion(self.geometry, state.joint_angles, state.screw_speeds, regime)
             measured = Prediction(
-                meas.twist, meas.turning_radius_m, meas.icr, _to_world(head_pose, meas.icr), meas.segment_velocities
+                meas.twist,
+                _radius_for_mode(intent.mode, meas),
+                meas.icr,
+                _to_world(head_pose, meas.icr),
+                meas.segment_velocities,
             )
         fitted = None
         fitted_center = None
@@ -940,6 +945,13 @@ class Controller:
             doll_age_s=now - intent.puppet_stamp if math.isfinite(intent.puppet_stamp) else None,
             heartbeat_stamp=intent.drive_stamp if math.isfinite(intent.drive_stamp) else None,
         )
+
+
+def _radius_for_mode(mode: Mode, prediction: MotionPrediction) -> float | None:
+    """The turning radius as the mode's operator sets it: about the centroid in ``m_config``, else the head's."""
+    if mode != "m_config" or prediction.icr is None:
+        return prediction.turning_radius_m
+    return m_config_turning_radius(prediction.icr, prediction.segment_positions)
 
 
 def _engagement_gap(

@@ -124,9 +124,7 @@ def tunneling_min_radius(geometry: SnakeGeometry) -> float:
 
 
 # --------------------------------------------------------------------------------------------- tunneling
-def tunneling_joint_angles(
-    radius_m: float | None, geometry: SnakeGeometry, *, clamp: bool = False
-) -> np.ndarray:
+def tunneling_joint_angles(radius_m: float | None, geometry: SnakeGeometry, *, clamp: bool = False) -> np.ndarray:
     """Equal yaw deflections that make the tunneling snake turn about ``(0, R)`` in the head frame.
 
     Args:
@@ -424,9 +422,7 @@ def radial_velocity_for_slip(screw_speed: ArrayLike, slip: ArrayLike, screw_radi
     return -(1.0 - np.asarray(slip, dtype=float)) * np.asarray(screw_speed, dtype=float) * float(screw_radius_m)
 
 
-def screw_speed_for_radial_velocity(
-    radial_velocity: ArrayLike, slip: ArrayLike, screw_radius_m: float
-) -> np.ndarray:
+def screw_speed_for_radial_velocity(radial_velocity: ArrayLike, slip: ArrayLike, screw_radius_m: float) -> np.ndarray:
     """Inverse of :func:`slip_ratio` for the speed: ``w = -u_r / ((1 - s) r)`` in rad/s (``s < 1``)."""
     u = np.asarray(radial_velocity, dtype=float)
     return -u / ((1.0 - np.asarray(slip, dtype=float)) * float(screw_radius_m))
@@ -449,14 +445,37 @@ def m_frame_from_head(joint_angles: ArrayLike, geometry: SnakeGeometry) -> np.nd
     q = np.asarray(joint_angles, dtype=float)
     if q.shape != (geometry.joints, 2):
         raise ValueError(f"joint_angles must have shape ({geometry.joints}, 2), got {q.shape}")
-    centres = forward_kinematics(q, geometry.half_pitch_m).segment_positions[:, :2]
-    origin = centres.mean(axis=0)
-    y_axis = centres[0] - centres[-1]
+    return m_frame_from_centres(forward_kinematics(q, geometry.half_pitch_m).segment_positions[:, :2])
+
+
+def m_frame_from_centres(centres: ArrayLike) -> np.ndarray:
+    """``T_head_m`` (see :func:`m_frame_from_head`) from planar segment centres ``(n, 2)`` in the head frame."""
+    c = np.asarray(centres, dtype=float)
+    origin = c.mean(axis=0)
+    y_axis = c[0] - c[-1]
     y_axis = y_axis / np.linalg.norm(y_axis)
     x_axis = np.array([y_axis[1], -y_axis[0]])  # Rz(-90 deg) y_m
     out = np.eye(3)
     out[:2, 0], out[:2, 1], out[:2, 2] = x_axis, y_axis, origin
     return out
+
+
+def m_config_turning_radius(icr_head: ArrayLike, centres: ArrayLike) -> float:
+    """The paper's M-configuration turning radius ``R = x_m_dot / phi_m_dot``: the ICR's ``y_m`` coordinate.
+
+    The operator sets this radius (``m_config_screw_ratios``); it is measured from the body's centroid along the
+    line of centres, not from the head.
+
+    Args:
+        icr_head: ``(2,)`` instantaneous centre of rotation in the head frame, metres.
+        centres: ``(n, 2)`` planar segment centres in the head frame, metres.
+
+    Returns:
+        ``R`` in metres (0 = turning in place about the centroid; positive towards the head's side).
+    """
+    t = m_frame_from_centres(centres)
+    offset = np.asarray(icr_head, dtype=float) - t[:2, 2]
+    return float(offset @ t[:2, 1])
 
 
 __all__ = [
@@ -467,6 +486,8 @@ __all__ = [
     "m_config_screw_speeds",
     "m_config_segment_centres",
     "m_config_segment_headings",
+    "m_config_turning_radius",
+    "m_frame_from_centres",
     "m_frame_from_head",
     "planar_headings",
     "radial_velocity_for_slip",

@@ -348,6 +348,7 @@ def test_config_that_cannot_stop_in_250_ms_is_refused() -> None:
         ("tunneling", {"turning_radius_m": 0.5}, 0.5),
         ("tunneling", {"turning_radius_m": -0.8}, -0.8),
         ("m_config", {"theta_m_deg": 140.0, "turning_radius_m": 0.0}, 0.0),
+        ("m_config", {"theta_m_deg": 120.0, "turning_radius_m": 0.51}, 0.51),
     ],
 )
 def test_prediction_shows_the_circle_before_driving(h: Harness, mode: str, params: dict, radius: float) -> None:
@@ -356,17 +357,15 @@ def test_prediction_shows_the_circle_before_driving(h: Harness, mode: str, param
     snap = h.tick(150)  # the joints reach the mode's shape (rate-limited transition); no drive held
     assert not snap.drive_active and not np.any(snap.command.screw_speeds)
     assert snap.predicted.nominal_drive
-    if mode == "m_config":
+    if mode == "m_config" and radius == 0.0:
         # Turning in place: the centre of rotation is the body's centroid (the m-frame origin), not the head.
         centroid = K.forward_kinematics(snap.command.joint_targets, h.geometry.half_pitch_m).segment_positions
         np.testing.assert_allclose(snap.predicted.icr_head, centroid[:, :2].mean(0), atol=1e-3)
-    else:
-        assert snap.predicted.turning_radius_m == pytest.approx(radius, rel=1e-3)
+    assert snap.predicted.turning_radius_m == pytest.approx(radius, rel=1e-3, abs=1e-3)
     # Driving gives the same circle, now from the commanded screws.
     driven = h.tick(30, drive={"speed": 0.5})
     assert not driven.predicted.nominal_drive and np.any(driven.command.screw_speeds)
-    if mode != "m_config":
-        assert driven.predicted.turning_radius_m == pytest.approx(radius, rel=1e-3)
+    assert driven.predicted.turning_radius_m == pytest.approx(radius, rel=1e-3, abs=1e-3)
 
 
 def test_hold_mode_predicts_nothing(h: Harness) -> None:
