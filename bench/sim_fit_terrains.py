@@ -35,18 +35,16 @@ import kinematics as K
 from kinematics.planar import m_config_joint_angles
 from robot_bridge.sim.config import SimConfig
 from robot_bridge.sim.model import BodyModel
-from robot_bridge.sim.terrain import get_terrain
+from robot_bridge.sim.terrain import (
+    TABLE_III_M_S,
+    TABLE_III_SPEED_FRACTION,
+    TABLE_III_THETA_M_DEG,
+    get_terrain,
+)
 
-# Table III (paper), m/s, columns theta_m = 100, 120, 140, 160 deg.
-TABLE_III = {
-    "tile": (0.16, 0.22, 0.23, 0.24),
-    "forest_floor": (0.13, 0.16, 0.19, 0.00),
-    "concrete": (0.20, 0.22, 0.24, 0.25),
-    "grass": (0.10, 0.15, 0.20, 0.03),
-    "gravel": (0.17, 0.21, 0.23, 0.06),
-}
-ANGLES_DEG = (100.0, 120.0, 140.0, 160.0)
-SPEED_FRACTION = 0.3  # Table III: screws at 30 % of their maximum speed
+TABLE_III = TABLE_III_M_S
+ANGLES_DEG = TABLE_III_THETA_M_DEG
+SPEED_FRACTION = TABLE_III_SPEED_FRACTION
 AXIAL_WEIGHT = 0.005  # fixed, see the module docstring
 COLLAPSING = {"forest_floor", "grass", "gravel"}
 

@@ -12,6 +12,7 @@ import pytest
 
 import kinematics as K
 from robot_bridge import RobotCommand, make_backend
+from robot_bridge.sim.terrain import TABLE_III_M_S, TABLE_III_SPEED_FRACTION, TABLE_III_THETA_M_DEG
 
 DT = 1.0 / 75.0
 GEOMETRY = K.PAPER_ROBOT
@@ -134,22 +135,15 @@ def test_m_config_on_concrete_follows_the_ratio_radius(theta_m_deg: int) -> None
     assert radius == pytest.approx(0.51, abs=0.04)  # the paper's worst error at 51 cm
 
 
-# Table III (Sec. IV-C): M-configuration speed at 30 % screw speed, m/s, theta_m = 100/120/140/160 deg.
-TABLE_III = {
-    "tile": (0.16, 0.22, 0.23, 0.24),
-    "forest_floor": (0.13, 0.16, 0.19, 0.00),
-    "concrete": (0.20, 0.22, 0.24, 0.25),
-    "grass": (0.10, 0.15, 0.20, 0.03),
-    "gravel": (0.17, 0.21, 0.23, 0.06),
-}
+TABLE_III = TABLE_III_M_S  # the paper's Table III, defined once beside the terrain presets
 
 
 @pytest.mark.parametrize("surface", sorted(TABLE_III))
 def test_m_config_speed_reproduces_table_iii(surface: str) -> None:
     got = []
-    for theta_m_deg in (100, 120, 140, 160):
+    for theta_m_deg in TABLE_III_THETA_M_DEG:
         q = m_config_joints(math.radians(theta_m_deg))
-        w = np.full(GEOMETRY.segments, 0.3 * GEOMETRY.max_screw_speed_rad_s)  # equal speeds: straight
+        w = np.full(GEOMETRY.segments, TABLE_III_SPEED_FRACTION * GEOMETRY.max_screw_speed_rad_s)  # straight
         sim = make_backend("sim", GEOMETRY, realtime=False, terrain=surface)
         sim.reset(q)
         centres, _ = drive(sim, RobotCommand(q, np.zeros(GEOMETRY.joints, bool), w), int(3.0 / DT))

@@ -86,6 +86,20 @@ class Terrain:
             raise TerrainError(f"terrain.{self.name}: axial_weight and normal_weight cannot both be 0")
 
 
+TABLE_III_M_S: dict[str, tuple[float, float, float, float]] = {
+    "tile": (0.16, 0.22, 0.23, 0.24),
+    "forest_floor": (0.13, 0.16, 0.19, 0.00),
+    "concrete": (0.20, 0.22, 0.24, 0.25),
+    "grass": (0.10, 0.15, 0.20, 0.03),
+    "gravel": (0.17, 0.21, 0.23, 0.06),
+}
+"""The paper's Table III (Sec. IV-C): M-configuration speed in m/s at 30 % screw speed, per surface, at the
+angles :data:`TABLE_III_THETA_M_DEG`. The rigid surfaces' presets are calibrated against it."""
+TABLE_III_THETA_M_DEG: tuple[float, float, float, float] = (100.0, 120.0, 140.0, 160.0)
+"""Columns of :data:`TABLE_III_M_S`: the M-configuration angle ``theta_m`` in degrees."""
+TABLE_III_SPEED_FRACTION = 0.3
+"""Table III's screw speed: 30 % of the maximum."""
+
 _FLOATS = tuple(f.name for f in fields(Terrain) if f.name not in ("name", "kind", "description", "source"))
 
 
