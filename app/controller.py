@@ -154,6 +154,9 @@ class ControllerConfig:
             value = getattr(self, key)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"controller.{key}: expected a positive number, got {value!r}")
+        tol = self.puppet_engage_tolerance_deg
+        if not (isinstance(tol, int | float) and math.isfinite(tol) and 0 <= tol <= 90):
+            raise ValueError(f"controller.puppet_engage_tolerance_deg: expected 0..90 degrees, got {tol!r}")
         if self.puppet_engage not in ("refuse", "ramp"):
             raise ValueError(f"controller.puppet_engage: expected 'refuse' or 'ramp', got {self.puppet_engage!r}")
         limits = self.safety_limits(geometry)

@@ -343,6 +343,22 @@ def test_config_that_cannot_stop_in_250_ms_is_refused() -> None:
 
 
 @pytest.mark.parametrize(
+    ("setting", "match"),
+    [
+        ({"puppet_engage_tolerance_deg": float("nan")}, "puppet_engage_tolerance_deg"),
+        ({"puppet_engage_tolerance_deg": -1.0}, "puppet_engage_tolerance_deg"),
+        ({"doll_timeout_s": 0.0}, "doll_timeout_s"),
+        ({"puppet_engage": "jump"}, "puppet_engage"),
+    ],
+)
+def test_bad_controller_settings_are_named(setting: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        Controller(
+            K.PAPER_ROBOT, make_backend("sim", K.PAPER_ROBOT, realtime=False), config=ControllerConfig(**setting)
+        )
+
+
+@pytest.mark.parametrize(
     ("mode", "params", "radius"),
     [
         ("tunneling", {"turning_radius_m": 0.5}, 0.5),
