@@ -143,15 +143,19 @@ class ControlPanel:
             self.terrain = gui.add_dropdown("Terrain (sim)", terrains or ("-",), visible=bool(terrains))
             self.sim_reset = gui.add_button("Reset simulation", visible=bool(terrains))
 
+        # Only a browser's change is operator input: the server's own assignments (the panel shown the
+        # controller's state again, see :meth:`show_controller`) arrive with ``event.client is None``.
         for handle in (self.mode, self.straight, self.radius, self.theta_m, self.steering, self.gait):
 
             @handle.on_update
             async def _(event: viser.GuiEvent) -> None:
-                self.intents.mode_changed(event.client)
+                if event.client is not None:
+                    self.intents.mode_changed(event.client)
 
         @self.terrain.on_update
         async def _(event: viser.GuiEvent) -> None:
-            self.intents.set_terrain(self.terrain.value, event.client)
+            if event.client is not None:
+                self.intents.set_terrain(self.terrain.value, event.client)
 
         @self.sim_reset.on_click
         async def _(event: viser.GuiEvent) -> None:
@@ -211,7 +215,7 @@ class ControlPanel:
             ("E-stop", "space", lambda e: self.intents.estop()),
             ("Follow camera on/off", "F", lambda e: self._toggle_follow()),
             ("Head camera view", "C", lambda e: self.intents.head_camera(e.client)),
-            ("Hold mode", "0", lambda e: self._select_mode("hold")),
+            ("Hold mode", "0", lambda e: self._select_mode("hold", e.client)),
         ):
             command = gui.add_command(label, hotkey=key)  # type: ignore[arg-type]
             command.on_trigger(self._async(fn))
@@ -227,8 +231,9 @@ class ControlPanel:
         self.follow.value = not self.follow.value
         self.intents.set_follow(bool(self.follow.value))
 
-    def _select_mode(self, mode: str) -> None:
-        self.mode.value = mode  # fires the dropdown's on_update -> mode_changed
+    def _select_mode(self, mode: str, client: viser.ClientHandle | None) -> None:
+        self.mode.value = mode  # a server-side assignment: its on_update is not operator input
+        self.intents.mode_changed(client)
 
     # ------------------------------------------------------------------------------------------------ reading
     @property
@@ -246,6 +251,44 @@ class ControlPanel:
         if self.mode.value == "gait":
             params["gait"] = str(self.gait.value)
         return params
+
+    @staticmethod
+    def controller_key(snapshot: Snapshot) -> tuple[Any, ...]:
+        """What of the controller's state the panel shows: mode, its parameters (none in ``hold``: the page sends
+        none for it, and the panel keeps the operator's settings for the next mode), terrain."""
+        p = snapshot.mode_params if snapshot.mode != "hold" else {}
+        return (
+            snapshot.mode,
+            p.get("turning_radius_m"),
+            p.get("theta_m_deg"),
+            p.get("steering"),
+            p.get("gait"),
+            snapshot.terrain,
+        )
+
+    def show_controller(self, snapshot: Snapshot) -> None:
+        """Set the mode, parameter and terrain widgets to the controller's (for every browser).
+
+        Only widgets whose value differs are sent; their ``on_update`` runs with ``client=None`` and is ignored.
+        """
+        mode, radius, theta_m, steering, gait, terrain = self.controller_key(snapshot)
+        if mode in self.mode.options:
+            self.mode.value = mode
+        if self.terrain.visible and terrain is not None and terrain in self.terrain.options:
+            self.terrain.value = str(terrain)
+        if mode == "hold":
+            return
+        if radius is None:
+            self.straight.value = True
+        else:
+            self.straight.value = False
+            self.radius.value = float(np.clip(float(radius), self.radius.min, self.radius.max))
+        if theta_m is not None:
+            self.theta_m.value = float(np.clip(float(theta_m), self.theta_m.min, self.theta_m.max))
+        if steering is not None:
+            self.steering.value = float(np.clip(float(steering), self.steering.min, self.steering.max))
+        if gait is not None and gait in self.gait.options:
+            self.gait.value = str(gait)
 
     # ------------------------------------------------------------------------------------------------ updates
     def update(self, snapshot: Snapshot, plot_due: bool) -> None:

@@ -487,7 +487,7 @@ class SnakeScene:
                 self._rays.handle.batched_colors = colors
 
         self._apply_doll(pose, doll_angles, held)
-        self._apply_prediction(snapshot, pose)
+        self._apply_prediction(snapshot)
         self._apply_trail(pose.positions[0])
         if snapshot.terrain != self._terrain:
             self._terrain = snapshot.terrain
@@ -513,9 +513,8 @@ class SnakeScene:
         # Gizmos every frame: a browser may have turned one (its handle then holds the browser's rotation).
         self._gizmo_group.set(None, self._gizmo_wxyz, skip=held)
 
-    def _apply_prediction(self, snapshot: Snapshot, pose: RobotPose) -> None:
+    def _apply_prediction(self, snapshot: Snapshot) -> None:
         p = snapshot.predicted
-        head = pose.positions[0]
         if p is not None and p.turning_radius_m is not None and p.icr_world is not None:
             radius = abs(float(p.turning_radius_m))
             self._set_circle(self.prediction_circle, np.asarray(p.icr_world, dtype=float), radius)
@@ -525,21 +524,8 @@ class SnakeScene:
         else:
             self.prediction_circle.visible = False
             self.prediction_icr.visible = False
-        fitted = snapshot.fitted_radius_m
-        if fitted is not None and math.isfinite(fitted) and abs(fitted) > 1e-3:
-            centre = getattr(snapshot, "fitted_center_world", None)
-            if centre is None:
-                centre = snapshot.extras.get("fitted_center")
-            if centre is None:
-                # Tangent to the head's path on the side of the measured (or predicted) turn.
-                side = 1.0
-                turn = snapshot.measured.turning_radius_m if snapshot.measured is not None else None
-                turn = turn if turn is not None else (p.turning_radius_m if p is not None else None)
-                if turn is not None and turn < 0:
-                    side = -1.0
-                left = pose.rotations[0][:, 1]
-                left = np.array([left[0], left[1]]) / max(float(np.hypot(left[0], left[1])), 1e-9)
-                centre = head[:2] + side * abs(fitted) * left
+        fitted, centre = snapshot.fitted_radius_m, snapshot.fitted_center_world  # the controller sets both or neither
+        if fitted is not None and centre is not None and math.isfinite(fitted) and abs(fitted) > 1e-3:
             self._set_circle(self.fitted_circle, np.asarray(centre, dtype=float)[:2], abs(float(fitted)))
         else:
             self.fitted_circle.visible = False

@@ -9,6 +9,14 @@ Threads and data flow:
   Between frames it sleeps, so viser's sender thread always gets to run.
 * Browser events (GUI, gizmos) arrive as ``async def`` callbacks on viser's event loop; they record intent and call
   controller intents, which take the controller's lock briefly and never wait on the network.
+* State shared by the two sides (the doll being dragged, the follow camera, requests such as "clear the trail" or
+  "show the controller's mode again") lives behind ``_state_lock``; the held-joint set is an immutable
+  ``frozenset`` swapped whole. The lock is never held while calling the controller or viser.
+
+The panel shows the controller, not the operator's wishes: after any refused intent (a :class:`ControlError`:
+notification to the browser that asked) the view thread puts the controller's mode and parameters back on the
+panel from the first snapshot taken after the view's last intent; while another client holds control (or when the
+controller's mode changes without this page) the panel follows the snapshot.
 
 Control: the page acts as one controller client (``client_id``); it takes the operator lease when a browser first
 asks for something and takes it again if it lapsed. When another client (the REST API) holds control, the browser
@@ -46,8 +54,8 @@ DOLL_TOUCH_HOLD_S = 0.6
 """After a gizmo drag ends, the doll keeps showing the operator's pose this long before mirroring the snapshot."""
 DOLL_MIRROR_RATE_HZ = 20.0
 """How often the doll re-reads the snapshot's doll (or commanded) pose when nobody is dragging it."""
-FOLLOW_OFFSET_M = np.array([-1.6, -1.6, 1.3])
-"""Initial follow-camera offset from the head, world frame, metres."""
+NOTIFY_REPEAT_S = 2.0
+"""The same notification to the same browser is not repeated within this many seconds."""
 
 
 class ViewServer:
@@ -94,7 +102,12 @@ class ViewServer:
         self._unsubscribe: Any = None
         self._follow = True
         self._last_follow_head: np.ndarray | None = None
-        self._held_joints: set[int] = set()
+        self._state_lock = threading.Lock()
+        """Guards what GUI/gizmo callbacks (viser's event loop) and the view thread both touch (see the module doc)."""
+        self._held_joints: frozenset[int] = frozenset()
+        self._gizmo_lock = threading.Lock()
+        """Serialises gizmo events (from any thread) so the puppet input reaches the controller in the order the
+        virtual doll changed; the view thread never takes it."""
         self._doll_touched_at = -math.inf
         self._virtual_doll: np.ndarray | None = None
         self._notified_alarms: dict[str, list[Any]] = {}
@@ -109,6 +122,13 @@ class ViewServer:
         self._doll_mirrored_at = -math.inf
         self._doll_source: np.ndarray | None = None
         self._latest_drawn: Snapshot | None = None
+        self._clear_trail = False
+        self._resync_panel = False
+        """A refused intent: show the controller's mode and parameters again (view thread)."""
+        self._last_intent_at = -math.inf
+        """Controller-clock time of the last intent this page sent (a resync waits for a later snapshot)."""
+        self._panel_key: tuple[Any, ...] | None = None
+        self._notified_at: dict[tuple[Any, ...], float] = {}
 
     # ------------------------------------------------------------------------------------------------ lifecycle
     @property
@@ -219,11 +239,17 @@ class ViewServer:
     def draw(self, snapshot: Snapshot, *, plot_due: bool = True) -> None:
         """Apply one snapshot to the scene and panel in one atomic batch (the view thread calls this)."""
         assert self.server is not None and self.scene is not None and self.panel is not None
-        doll = self._doll_angles_for(snapshot)
+        with self._state_lock:
+            doll = self._doll_angles_for(snapshot)
+            held = self._held_joints
+            clear_trail, self._clear_trail = self._clear_trail, False
         queued0 = self._queued_messages()
         with self.server.atomic():
-            self.scene.apply(snapshot, doll, frozenset(self._held_joints))
+            if clear_trail:
+                self.scene.clear_trail()
+            self.scene.apply(snapshot, doll, held)
             self.panel.update(snapshot, plot_due)
+            self._sync_panel(snapshot)
             self._follow_cameras()
         queued = self._queued_messages() - queued0
         self.frame_messages.append(queued)
@@ -240,10 +266,30 @@ class ViewServer:
         except AttributeError:
             return 0
 
+    def _controller_now(self) -> float:
+        now = getattr(self.controller, "now", None)
+        return float(now()) if callable(now) else time.monotonic()
+
+    def _sync_panel(self, snapshot: Snapshot) -> None:
+        """Put the controller's mode and parameters on the panel when the panel may disagree with them: after a
+        refused intent (from the first snapshot newer than the page's last intent), while another client holds
+        control, and when the controller's mode or parameters changed while this page did not hold control."""
+        assert self.panel is not None
+        key = self.panel.controller_key(snapshot)
+        changed, self._panel_key = key != self._panel_key, key
+        holder = snapshot.lease_holder
+        with self._state_lock:
+            resync = self._resync_panel and snapshot.stamp > self._last_intent_at
+            if resync:
+                self._resync_panel = False
+        if resync or (holder != self.client_id and (holder is not None or changed)):
+            self.panel.show_controller(snapshot)
+
     def _doll_angles_for(self, snapshot: Snapshot) -> np.ndarray | None:
         """What the doll shows: the operator's pose while (and just after) a drag, else the snapshot's doll
         angles (the physical doll, or the virtual doll's last input), else the robot's commanded pose projected
-        into the doll's limits. Mirroring runs at :data:`DOLL_MIRROR_RATE_HZ`; ``None`` keeps the drawn pose."""
+        into the doll's limits. Mirroring runs at :data:`DOLL_MIRROR_RATE_HZ`; ``None`` keeps the drawn pose.
+        Called with ``_state_lock`` held."""
         now = time.monotonic()
         touched = self._held_joints or now - self._doll_touched_at < DOLL_TOUCH_HOLD_S
         if touched and self._virtual_doll is not None:
@@ -256,8 +302,10 @@ class ViewServer:
             q = np.asarray(snapshot.doll_angles, dtype=float)
         else:
             source = np.asarray(snapshot.command.joint_targets, dtype=float)
-            if self._virtual_doll is not None and self._doll_source is not None and np.array_equal(
-                source, self._doll_source
+            if (
+                self._virtual_doll is not None
+                and self._doll_source is not None
+                and np.array_equal(source, self._doll_source)
             ):
                 return self._virtual_doll
             self._doll_source = source.copy()
@@ -268,8 +316,9 @@ class ViewServer:
     # ------------------------------------------------------------------------------------------------ cameras
     def set_follow(self, on: bool) -> None:
         """Turn the follow camera on or off for every viewer."""
-        self._follow = on
-        self._last_follow_head = None
+        with self._state_lock:
+            self._follow = on
+            self._last_follow_head = None
 
     def _head(self) -> tuple[np.ndarray, np.ndarray] | None:
         if self._latest_drawn is None:
@@ -279,13 +328,16 @@ class ViewServer:
 
     def _follow_cameras(self) -> None:
         """Move every viewer's camera with the head (keeping each viewer's own orbit offset)."""
-        if not self._follow or self.server is None or self.scene is None:
+        if self.server is None or self.scene is None:
             return
         head = self.scene.robot_segments[0].position.copy()
-        last = self._last_follow_head
-        if last is not None and np.linalg.norm(head - last) < 0.005:
-            return
-        self._last_follow_head = head
+        with self._state_lock:
+            if not self._follow:
+                return
+            last = self._last_follow_head
+            if last is not None and np.linalg.norm(head - last) < 0.005:
+                return
+            self._last_follow_head = head
         if last is None:
             return
         delta = head - last
@@ -311,20 +363,41 @@ class ViewServer:
 
     # ------------------------------------------------------------------------------------------------ intents
     def _notify(self, client: viser.ClientHandle | None, title: str, body: str, color: str = "red") -> None:
-        if client is not None:
-            client.add_notification(title, body, auto_close_seconds=6.0, color=color)  # type: ignore[arg-type]
+        """A notification to ``client``; the same one again within :data:`NOTIFY_REPEAT_S` is dropped (a refused
+        heartbeat would otherwise notify 20 times a second)."""
+        if client is None:
+            return
+        key = (client.client_id, title)  # not the body: it may carry changing numbers (seconds left...)
+        now = time.monotonic()
+        with self._state_lock:
+            if now - self._notified_at.get(key, -math.inf) < NOTIFY_REPEAT_S:
+                return
+            self._notified_at = {k: t for k, t in self._notified_at.items() if now - t < NOTIFY_REPEAT_S}
+            self._notified_at[key] = now
+        client.add_notification(title, body, auto_close_seconds=6.0, color=color)  # type: ignore[arg-type]
+
+    def _refused(self, client: viser.ClientHandle | None, title: str, body: str) -> None:
+        """An intent was refused: tell the browser that asked, and show the controller's state on the panel again."""
+        self._notify(client, title, body)
+        with self._state_lock:
+            self._resync_panel = True
 
     def _with_lease(self, client: viser.ClientHandle | None, action: str, fn: Any) -> bool:
-        """Run ``fn(token)`` holding the operator lease (taking it, or taking it again once if it lapsed)."""
+        """Run ``fn(token)`` holding the operator lease (taking it, or taking it again once if it lapsed).
+
+        A refusal (:class:`ControlError`) notifies ``client`` and has the panel show the controller's state again.
+        """
         for attempt in range(2):
             with self._token_lock:
                 if self._token is None:
                     try:
                         self._token = self.controller.acquire_lease(self.client_id)
                     except ControlError as exc:
-                        self._notify(client, f"{action}: no control", str(exc))
+                        self._refused(client, f"{action}: no control", str(exc))
                         return False
                 token = self._token
+            with self._state_lock:
+                self._last_intent_at = self._controller_now()
             try:
                 fn(token)
                 return True
@@ -335,7 +408,7 @@ class ViewServer:
                 if attempt == 1:
                     raise
             except ControlError as exc:
-                self._notify(client, f"{action} refused", str(exc))
+                self._refused(client, f"{action} refused", str(exc))
                 return False
         return False
 
@@ -366,11 +439,20 @@ class ViewServer:
         self._with_lease(client, "Release drive", lambda t: self.controller.release_drive(t))
 
     def mode_changed(self, client: viser.ClientHandle | None) -> None:
-        """The mode or one of its parameters changed in the panel."""
+        """The mode or one of its parameters changed in the panel.
+
+        While the drive is held, a new radius, theta_m or steering rides on the next heartbeat (``set_drive``); a
+        new mode or gait is applied at once (the controller releases the drive on a mode change; the held button's
+        next heartbeats drive again once the new mode is ready).
+        """
         assert self.panel is not None
-        if self.panel.drive_held:
-            return  # the next heartbeat carries the new shape
         mode = str(self.panel.mode.value)
+        if self.panel.drive_held:
+            latest = self.controller.latest_snapshot()
+            gait = latest.mode_params.get("gait") if latest is not None else None
+            same_gait = mode != "gait" or gait == self.panel.gait.value
+            if latest is not None and latest.mode == mode and same_gait:
+                return  # the next heartbeat carries the new shape
         params = self.panel.mode_params() if mode != "hold" else {}
         self._with_lease(client, f"Mode {mode}", lambda t: self.controller.set_mode(mode, params, t))
 
@@ -380,8 +462,9 @@ class ViewServer:
 
     def sim_reset(self, client: viser.ClientHandle | None) -> None:
         """Put the simulated robot back at the start."""
-        if self._with_lease(client, "Reset simulation", lambda t: self.controller.sim_reset(t)) and self.scene:
-            self.scene.clear_trail()
+        if self._with_lease(client, "Reset simulation", lambda t: self.controller.sim_reset(t)):
+            with self._state_lock:
+                self._clear_trail = True  # the view thread owns the trail
 
     # ------------------------------------------------------------------------------------------------ the doll
     def _gizmo_callback(self, k: int) -> Any:
@@ -392,17 +475,21 @@ class ViewServer:
 
     def _on_gizmo(self, k: int, event: viser.TransformControlsEvent) -> None:
         """A drag on doll joint ``k``: clamp into the doll's limits, send it as virtual puppet input (mask = k)."""
+        with self._gizmo_lock:
+            self._gizmo_event(k, event)
+
+    def _gizmo_event(self, k: int, event: viser.TransformControlsEvent) -> None:
         assert self.scene is not None
         phase = event.phase
-        if phase == "start":
-            self._held_joints.add(k)
-            if self._virtual_doll is None:
-                self._virtual_doll = np.array(self.scene.doll_angles, dtype=float)
         q_k, snapped = clamp_gizmo(np.asarray(event.target.wxyz, dtype=float), self.scene.doll_limits)
-        doll = np.array(self._virtual_doll if self._virtual_doll is not None else self.scene.doll_angles, dtype=float)
-        doll[k] = q_k
-        self._virtual_doll = doll
-        self._doll_touched_at = time.monotonic()
+        with self._state_lock:
+            if phase == "start":
+                self._held_joints = self._held_joints | {k}
+            base = self._virtual_doll if self._virtual_doll is not None else self.scene.doll_angles
+            doll = np.array(base, dtype=float)  # a new array: the view thread may be drawing the old one
+            doll[k] = q_k
+            self._virtual_doll = doll
+            self._doll_touched_at = time.monotonic()
         mask = np.zeros(self.geometry.joints, dtype=bool)
         mask[k] = True
         self._with_lease(
@@ -411,9 +498,11 @@ class ViewServer:
             lambda t: self.controller.set_puppet_joints(doll.copy(), mask, source="virtual", token=t),
         )
         if phase == "end":
-            self._held_joints.discard(k)
-            # Snap the gizmo to the clamped pose (the browser may have turned it past the limit or rolled it).
+            # Snap the gizmo to the clamped pose (the browser may have turned it past the limit or rolled it),
+            # then hand it back to the view thread.
             event.target.wxyz = snapped
+            with self._state_lock:
+                self._held_joints = self._held_joints - {k}
             latest = self._latest_drawn
             if latest is not None and latest.mode != "puppet":
                 self._notify(
