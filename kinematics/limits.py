@@ -19,7 +19,8 @@ from .geometry import JointRange, SnakeGeometry
 ArrayLike = npt.ArrayLike
 
 _ELLIPSE_ITERATIONS = 96
-"""Bisection steps of the ellipse projection; each halves the bracket of the Lagrange multiplier."""
+"""At most this many bisection steps of the ellipse projection; each halves the bracket of the Lagrange
+multiplier, and the loop stops as soon as every bracket is down to rounding."""
 
 
 def _nearest_on_ellipse(p: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -27,7 +28,8 @@ def _nearest_on_ellipse(p: np.ndarray, a: float, b: float) -> np.ndarray:
 
     The nearest point is ``x_i = a_i^2 p_i / (a_i^2 + t)`` where ``t`` solves
     ``F(t) = sum_i (a_i p_i / (a_i^2 + t))^2 - 1 = 0`` on ``t > -a_min^2``; ``F`` is strictly decreasing there, so
-    a bracketed bisection converges for points inside and outside alike. Points on the major axis (minor-axis
+    a bracketed bisection converges for points inside and outside alike (Newton's method crawls away from the
+    pole when a point lies almost on the major axis, so it is not used). Points on the major axis (minor-axis
     coordinate 0) have a closed form. Works in the first quadrant with the major axis first, then restores signs.
     """
     swap = b > a
@@ -41,13 +43,16 @@ def _nearest_on_ellipse(p: np.ndarray, a: float, b: float) -> np.ndarray:
     # are at least |(e0 z0, e1 z1)| there.
     lo = -e1 * e1 + e1 * z1
     hi = np.maximum(np.hypot(e0 * z0, e1 * z1) - e1 * e1, lo)
-    for _ in range(_ELLIPSE_ITERATIONS):
+    for step in range(_ELLIPSE_ITERATIONS):
         mid = 0.5 * (lo + hi)
         with np.errstate(divide="ignore", invalid="ignore"):
             f = (e0 * z0 / (e0 * e0 + mid)) ** 2 + (e1 * z1 / (e1 * e1 + mid)) ** 2 - 1.0
         positive = f > 0.0
         lo = np.where(positive, mid, lo)
         hi = np.where(positive, hi, mid)
+        # Stop once every bracket is down to rounding (about 55 halvings): the remaining steps change nothing.
+        if step % 8 == 7 and np.all(hi - lo <= 4e-16 * (1.0 + np.abs(hi))):
+            break
     t = 0.5 * (lo + hi)
     with np.errstate(divide="ignore", invalid="ignore"):
         x0 = e0 * e0 * z0 / (e0 * e0 + t)
@@ -136,8 +141,12 @@ class JointLimitSet:
         if self.shape == "box":
             return np.clip(q, self.lower, self.upper)
         inside = self._ellipse_level(q) <= 1.0
-        nearest = self.centre + _nearest_on_ellipse(q - self.centre, *self.half_widths)
-        return np.where(inside[..., None], q, nearest)
+        out = np.array(q, dtype=float, copy=True)
+        if inside.all():  # the common case on the control tick: nothing to project
+            return out
+        outside = ~inside
+        out[outside] = self.centre + _nearest_on_ellipse(q[outside] - self.centre, *self.half_widths)
+        return out
 
     def distance_to_boundary(self, q: ArrayLike) -> np.ndarray:
         """Signed Euclidean distance to the set's boundary in radians: positive inside, negative outside.

@@ -42,8 +42,8 @@ def test_projection_is_idempotent_inside_and_nearest(limit_set: JointLimitSet, p
     proj = limit_set.project(q)
     assert limit_set.contains(proj)
     np.testing.assert_allclose(limit_set.project(proj), proj, atol=1e-12)
-    if limit_set.contains(q):
-        np.testing.assert_allclose(proj, q, atol=1e-12)
+    if limit_set.contains(q):  # inside (up to the set's rounding tolerance): unchanged up to that tolerance
+        np.testing.assert_allclose(proj, q, atol=limit_set.atol + 1e-12)
     nearest = np.linalg.norm(q - proj)
     sampled = np.linalg.norm(_samples_of(limit_set, np.random.default_rng(0)) - q, axis=1)
     assert sampled.min() >= nearest - 1e-9
