@@ -142,6 +142,9 @@ def _describe_validation(exc: RequestValidationError) -> tuple[int, str, list[di
             parts.append(f"{where}: missing (required)")
         elif kind == "extra_forbidden":
             parts.append(f"{where}: unknown key")
+        elif kind == "model_attributes_type" and isinstance(err.get("input"), bytes | str):
+            status = 400  # the body reached us as text: it was not sent as JSON
+            parts.append("the body must be a JSON object sent with 'Content-Type: application/json'")
         else:
             got = err.get("input")
             shown = json.dumps(got) if isinstance(got, int | float | str | bool | None) else type(got).__name__

@@ -384,6 +384,13 @@ def test_each_bad_request_gets_its_4xx_and_changes_nothing(
     assert after["targets"]["screws"] == [0.0] * 4
 
 
+def test_a_json_body_without_its_content_type_is_told_so(operator: Operator, http: httpx.Client) -> None:
+    before = state(http)
+    r = http.put("/mode", content=b'{"mode": "tunneling"}', headers={**operator.headers, "Content-Type": "text/plain"})
+    assert r.status_code == 400 and "Content-Type: application/json" in r.json()["detail"], r.text
+    assert state(http)["mode"] == before["mode"]
+
+
 def test_puppet_from_a_far_doll_is_refused_and_a_near_one_engages(
     operator: Operator, http: httpx.Client, station: Station
 ) -> None:
