@@ -277,7 +277,7 @@ class Station:
         from .doll_input import DollFeeder
 
         config = None if self.options.doll_config is None else str(self.options.doll_config)
-        doll = open_local_doll(self.options.doll, config, self.geometry.joints)
+        doll = open_local_doll(self.options.doll, config, self.geometry)
         self.doll_feeder = DollFeeder(self.controller.submit_doll_frame, doll, self.options.doll_rate_hz)
         self.doll_feeder.start()
 

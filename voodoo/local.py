@@ -10,7 +10,18 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from .doll import Doll, DollConfig, DollError, DollFrame, default_sensor_map, load_doll_config
+from kinematics import SnakeGeometry
+
+from .doll import (
+    Doll,
+    DollConfig,
+    DollError,
+    DollFrame,
+    check_doll_range,
+    default_sensor_map,
+    joint_range_from_config,
+    load_doll_config,
+)
 from .emulated_bus import EmulatedDoll, demo_pose
 
 
@@ -76,22 +87,27 @@ def parse_doll_spec(spec: str) -> tuple[str, int | None]:
     raise DollError(f"--doll: expected 'emulated', 'i2c' or 'i2c:BUS' (e.g. i2c:1), got {spec!r}")
 
 
-def open_local_doll(spec: str, config_path: str | None, joints: int) -> AnimatedDoll | Doll:
-    """Open the doll a ``--doll SPEC [--doll-config FILE]`` pair names, checked against the robot's joint count.
+def open_local_doll(spec: str, config_path: str | None, geometry: SnakeGeometry) -> AnimatedDoll | Doll:
+    """Open the doll a ``--doll SPEC [--doll-config FILE]`` pair names, checked against the robot.
+
+    The doll must have the robot's joint count, and the range its calibration measured must lie inside the
+    robot's joint range (a range beyond it means a wrong zero or sign). Doll input is projected into the robot
+    description's ``limits.doll`` by the station's safety filter whatever the doll's own range.
 
     Args:
         spec: ``"emulated"``, ``"i2c"`` or ``"i2c:N"`` (see :func:`parse_doll_spec`).
         config_path: the doll file (required for ``i2c``; optional for ``emulated``, which otherwise emulates a
             default doll with a TCA9548A mux on bus 1).
-        joints: the robot's U-joint count; the doll must have as many.
+        geometry: the robot.
 
     Returns:
         A frame source with ``joints``, ``read()`` and ``close()``.
 
     Raises:
-        DollError: a bad spec, a missing or bad doll file, a joint-count or bus mismatch, a sensor that does not
-            answer.
+        DollError: a bad spec, a missing or bad doll file, a joint-count, range or bus mismatch, a sensor that
+            does not answer.
     """
+    joints = geometry.joints
     kind, bus = parse_doll_spec(spec)
     if config_path:
         cfg = load_doll_config(config_path)
@@ -101,6 +117,7 @@ def open_local_doll(spec: str, config_path: str | None, joints: int) -> Animated
         raise DollError("--doll i2c needs --doll-config doll.toml (make one with `arcsnake doll calibrate`)")
     if cfg.joints != joints:
         raise DollError(f"the doll file describes {cfg.joints} joints but the robot has {joints}")
+    check_doll_range(joint_range_from_config(cfg), geometry)
     if bus is not None:
         for label, sensor in cfg.sensor_list():
             if sensor.bus != bus:
