@@ -55,6 +55,9 @@ from .snapshot import MODES, Snapshot
 
 log = logging.getLogger(__name__)
 
+DOLL_IDLE_TIMEOUT_S = 2.0
+"""``WS /doll`` closes a stream that has sent nothing for this long (the robot holds after 250 ms anyway)."""
+
 API_PREFIX = "/api/v1"
 
 
@@ -144,7 +147,7 @@ def _describe_validation(exc: RequestValidationError) -> tuple[int, str, list[di
             parts.append(f"{where}: unknown key")
         elif kind == "model_attributes_type" and isinstance(err.get("input"), bytes | str):
             status = 400  # the body reached us as text: it was not sent as JSON
-            parts.append("the body must be a JSON object sent with 'Content-Type: application/json'")
+            parts.append("the body must be a JSON object, sent with 'Content-Type: application/json'")
         else:
             got = err.get("input")
             shown = json.dumps(got) if isinstance(got, int | float | str | bool | None) else type(got).__name__
@@ -353,7 +356,13 @@ def create_app(station: StationLike) -> FastAPI:
         last_error: tuple[str, float] | None = None
         try:
             while True:
-                message = await ws.receive()
+                try:
+                    # A doll streams at tens to hundreds of Hz: silence means a dead link (power, Wi-Fi) that TCP
+                    # may not report for minutes; free the one doll slot so the doll can reconnect.
+                    message = await asyncio.wait_for(ws.receive(), timeout=DOLL_IDLE_TIMEOUT_S)
+                except TimeoutError:
+                    await ws.close(code=1001, reason=f"no doll message for {DOLL_IDLE_TIMEOUT_S:g} s")
+                    break
                 if message.get("type") == "websocket.disconnect":
                     break
                 data = message.get("text")

@@ -85,6 +85,10 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+DOLL_CLOCK_DRIFT = 1e-3
+"""How fast (s/s) the doll clock's baseline offset may rise: 1000 ppm, far above any crystal's drift, far below a
+backlog building up (which the 250 ms lateness check is for)."""
+
 Listener = Callable[[Snapshot], None]
 
 
@@ -185,6 +189,7 @@ class _Intent:
     puppet_source: PuppetSource | None = None
     puppet_stamp: float = -math.inf
     doll_faults: tuple[str | None, ...] = ()
+    doll_epoch: int = 0
     reinit: bool = False
     sim_ops: tuple[tuple[str, Any], ...] = ()
     mode_epoch: int = 0
@@ -283,9 +288,11 @@ class Controller:
         self._alarm_hold = False
         self._doll_seq: int | None = None
         self._doll_offset = math.inf  # min(arrival - doll stamp) since the stream's hello, seconds
-        self._engaged: tuple[int, str | None] | None = None
+        self._doll_arrival = -math.inf  # station time of the last doll message, seconds
+        self._engaged: tuple[int, str | None, int] | None = None
         """(mode epoch, puppet source) whose input the puppet mode follows; ``None`` until it matched the robot."""
         self._fitter = TrajectoryFitter(window_s=config.fit_window_s)
+        self._fit_reference: tuple[str, int] = ("head", 0)
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self.overruns = 0
@@ -315,7 +322,8 @@ class Controller:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
-            self._thread = None
+            if not self._thread.is_alive():  # a tick stuck past the timeout keeps `running` true
+                self._thread = None
 
     def shutdown_hold(self) -> RobotCommand | None:
         """Send one last hold (screws 0, joints at the last command) through the safety filter, after :meth:`stop`.
@@ -464,7 +472,7 @@ class Controller:
         Returns:
             The alarm message while the input is far from the robot, else ``None``.
         """
-        key = (intent.mode_epoch, intent.puppet_source)
+        key = (intent.mode_epoch, intent.puppet_source, intent.doll_epoch)
         if intent.puppet_angles is None or self.config.puppet_engage == "ramp" or self._engaged == key:
             return None
         message = _engagement_gap(
@@ -638,8 +646,9 @@ class Controller:
         arrival = self._clock()
         parsed = _parse_doll_frame(frame, self.geometry)
         with self._lock:
-            if parsed is None:  # hello: a new stream starts its own sequence and clock
-                self._doll_seq, self._doll_offset = None, math.inf
+            if parsed is None:  # hello: a new stream starts its own sequence and clock, and must engage anew
+                self._doll_seq, self._doll_offset, self._doll_arrival = None, math.inf, arrival
+                self._intent.doll_epoch += 1
                 return None
             if parsed.seq is not None:
                 if self._doll_seq is not None and parsed.seq <= self._doll_seq:
@@ -649,7 +658,11 @@ class Controller:
                     )
                 self._doll_seq = parsed.seq
             offset = arrival - float(parsed.stamp)  # doll clock -> station clock, plus the link's delay
-            self._doll_offset = min(self._doll_offset, offset)
+            # The best (smallest) offset seen is the baseline; it may creep up by DOLL_CLOCK_DRIFT so that two
+            # clocks drifting apart (no NTP on the doll) never make every frame look late.
+            creep = DOLL_CLOCK_DRIFT * max(arrival - self._doll_arrival, 0.0)
+            self._doll_offset = min(self._doll_offset + creep, offset)
+            self._doll_arrival = arrival
             late = offset - self._doll_offset
             if late > self.config.doll_timeout_s:
                 raise ControlError(
@@ -786,7 +799,10 @@ class Controller:
             if bad:
                 alarms.append(Alarm("doll_fault", f"doll sensor fault ({', '.join(bad)}): holding", "error"))
                 alarm_hold = True
-        if intent.mode == "puppet" and self._prev is not None and not alarm_hold:
+        if self._prev is None and state is not None:
+            q0 = self.robot_limits.project(np.asarray(state.joint_angles, dtype=float))
+            self._prev = RobotCommand(q0, np.zeros(q0.shape[0], dtype=bool), np.zeros(q0.shape[0] + 1), now, "start")
+        if intent.mode == "puppet" and self._prev is not None and not alarm_hold and not intent.estop:
             mismatch = self._puppet_mismatch(intent, self._prev.joint_targets)
             if mismatch is not None:
                 alarms.append(Alarm("doll_mismatch", mismatch, "error"))
@@ -800,10 +816,9 @@ class Controller:
         self._alarm_hold = alarm_hold
         if intent.estop:
             alarms.append(Alarm("estop", "e-stop latched: screws stopped, joints holding; reset to continue", "error"))
-
-        if self._prev is None and state is not None:
-            q0 = self.robot_limits.project(np.asarray(state.joint_angles, dtype=float))
-            self._prev = RobotCommand(q0, np.zeros(q0.shape[0], dtype=bool), np.zeros(q0.shape[0] + 1), now, "start")
+        if intent.estop or alarm_hold:
+            # Whatever the puppet input did while the robot held, it must match the robot again before it leads.
+            self._engaged = None
 
         heartbeat = (now - intent.drive_stamp) <= cfg.heartbeat_timeout_s
         hold = intent.estop or alarm_hold
@@ -914,8 +929,17 @@ class Controller:
             )
         fitted = None
         fitted_center = None
-        if head_pose is not None:
-            self._fitter.add(now, head_pose.x, head_pose.y)
+        if head_pose is not None and positions is not None:
+            # The fitted circle follows the point the mode's radius is about: the centroid in m_config.
+            reference = ("m_config", intent.mode_epoch) if intent.mode == "m_config" else ("head", 0)
+            if reference != self._fit_reference:
+                self._fitter.clear()
+                self._fit_reference = reference
+            if intent.mode == "m_config":
+                cx, cy = (float(v) for v in positions[:, :2].mean(axis=0))
+            else:
+                cx, cy = head_pose.x, head_pose.y
+            self._fitter.add(now, cx, cy)
             fit = self._fitter.fit(now)
             if fit is not None:
                 fitted, fitted_center = fit.radius_m, np.array(fit.center)
@@ -974,9 +998,14 @@ def _engagement_gap(
         tolerance_deg: the largest gap that engages, degrees.
     """
     target = np.asarray(puppet, dtype=float)
+    reference = np.asarray(robot, dtype=float)
     if doll_limits is not None:
+        # A doll can only come as close as its own limits allow: a robot beyond them (a tight tunneling turn, a
+        # steep M) is matched by the doll at its limit, and engaging then moves the robot there at the rate limit.
         target = doll_limits.project(target)
-    gap = np.abs(target - np.asarray(robot, dtype=float))
+        reference = doll_limits.project(np.where(np.isfinite(reference), reference, 0.0))
+        reference = np.where(np.isfinite(np.asarray(robot, dtype=float)), reference, np.nan)
+    gap = np.abs(target - reference)
     gap = np.where(np.isfinite(gap), gap, np.inf)  # a NaN pose never counts as matching
     if mask is not None:
         gap[~np.asarray(mask, dtype=bool)] = 0.0

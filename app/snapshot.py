@@ -36,7 +36,8 @@ class Prediction:
         twist: ``(3,)`` planar body twist of the head ``(forward m/s, left m/s, yaw rate rad/s)`` in the head frame.
         turning_radius_m: signed turning radius, ``None`` when straight or still. Measured from the head centre
             (positive = centre of rotation on the head's left) except in ``m_config``, where it is the paper's
-            ``R``: from the body's centroid along the line of centres, the radius the operator sets.
+            ``R``: from the body's centroid along the line of centres, positive towards the head's end (the
+            radius the operator sets; 0 turns in place). ``fitted_radius_m`` follows the same point.
         icr_head: ``(2,)`` instantaneous centre of rotation in the head frame (x forward, y left), or ``None``.
         icr_world: ``(2,)`` the same centre in the world frame where the head's world pose is known, else ``None``.
         segment_velocities: ``(n, 2)`` planar velocity of each segment centre in the head frame, m/s.

@@ -18,6 +18,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as ws_connect
 
 from app.station import Station, StationOptions
@@ -432,3 +433,16 @@ def test_the_doll_websocket_takes_frames_and_answers_bad_ones(
         s = wait_for(http, lambda s: s["doll"] is not None and abs(s["doll"]["yaw"][0] - 0.1) < 1e-9)
     assert s["doll_source"] == "doll"
     assert s["doll"]["pitch"][1] == pytest.approx(0.05)
+
+
+def test_a_silent_doll_stream_is_closed_and_frees_the_doll_slot(station: Station) -> None:
+    url = station.api_url.replace("http", "ws") + "/api/v1/doll"
+    with ws_connect(url, open_timeout=10) as silent:
+        silent.send(json.dumps({"type": "doll_hello", "version": 1, "joints": 3, "name": "silent doll"}))
+        with pytest.raises(ConnectionClosed) as closed:
+            silent.recv(timeout=30)  # nothing more is sent: the station gives up on it
+        assert closed.value.rcvd is not None and closed.value.rcvd.code == 1001
+    with ws_connect(url, open_timeout=10) as fresh:  # the slot is free again: this one is not turned away
+        fresh.send(json.dumps({"type": "doll_hello", "version": 1, "joints": 3, "name": "fresh doll"}))
+        fresh.send("{not json")
+        assert "JSON" in json.loads(fresh.recv(timeout=10))["error"]

@@ -482,3 +482,63 @@ def test_shutdown_hold_goes_through_the_filter(h: Harness) -> None:
     assert command is not None and command.robot_state == "stop" and not np.any(command.screw_speeds)
     np.testing.assert_allclose(command.joint_targets, snap.command.joint_targets)
     assert h.sent[-1] is command
+
+
+def test_a_far_puppet_input_must_match_again_after_an_estop(h: Harness) -> None:
+    h.tick(3)
+    zeros = np.zeros((h.geometry.joints, 2))
+    h.controller.set_puppet_joints(zeros, source="virtual", token=h.token)
+    h.controller.set_mode("puppet", None, h.token)
+    h.tick(5)
+    h.controller.estop()
+    h.tick(2)
+    far = zeros.copy()
+    far[0, 1] = 1.0  # moved 57 deg while the robot was held
+    h.controller.set_puppet_joints(far, source="virtual", token=h.token)
+    h.controller.reset_estop(h.token)
+    snap = h.tick(40)
+    assert "doll_mismatch" in {a.code for a in snap.alarms}
+    np.testing.assert_allclose(snap.command.joint_targets, zeros, atol=1e-12)
+
+
+def test_a_restarted_doll_must_match_before_it_leads(h: Harness) -> None:
+    h.tick(3)
+    zeros = np.zeros((h.geometry.joints, 2))
+    c = h.controller
+    c.submit_doll_frame({"type": "doll_hello", "joints": h.geometry.joints})
+    c.submit_doll_frame(_doll_message(zeros, 1, 0.0))
+    c.set_mode("puppet", None, h.token)
+    h.tick(3)
+    far = zeros.copy()
+    far[1, 1] = 0.6
+    c.submit_doll_frame({"type": "doll_hello", "joints": h.geometry.joints})  # restarted within the timeout
+    c.submit_doll_frame(_doll_message(far, 0, 5.0))  # its sequence starts again: accepted after the hello
+    snap = h.tick()
+    assert "doll_mismatch" in {a.code for a in snap.alarms}
+    np.testing.assert_allclose(snap.command.joint_targets, zeros, atol=1e-12)
+
+
+def test_a_drifting_doll_clock_is_not_taken_for_a_backlog(h: Harness) -> None:
+    h.tick(3)
+    zeros = np.zeros((h.geometry.joints, 2))
+    c = h.controller
+    c.submit_doll_frame({"type": "doll_hello", "joints": h.geometry.joints})
+    period, slow = 0.005, 1.0 - 100e-6  # a 200 Hz doll whose clock runs 100 ppm slow
+    for seq in range(4000):  # 20 s of frames, then jump ahead an hour and keep streaming
+        arrival_gap = period if seq != 2000 else 3600.0
+        h.clock.advance(arrival_gap)
+        stamp = (h.clock() * slow) if seq else 0.0
+        c.submit_doll_frame(_doll_message(zeros, seq + 1, stamp))  # never dropped as late
+
+
+def test_a_robot_beyond_the_doll_range_can_still_be_engaged(h: Harness) -> None:
+    h.tick(3)
+    h.controller.set_mode("tunneling", {"turning_radius_m": 0.19}, h.token)  # 87.5 deg of yaw, beyond the doll
+    snap = h.tick(150)
+    assert abs(snap.command.joint_targets[0, 1]) > math.radians(80)
+    at_limit = h.controller.doll_limits.project(snap.command.joint_targets)
+    h.controller.set_puppet_joints(at_limit, source="virtual", token=h.token)
+    h.controller.set_mode("puppet", None, h.token)  # the doll at its limit matches: no refusal
+    snap = h.tick(60)
+    assert "doll_mismatch" not in {a.code for a in snap.alarms}
+    np.testing.assert_allclose(snap.command.joint_targets, at_limit, atol=1e-6)

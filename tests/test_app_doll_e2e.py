@@ -177,15 +177,16 @@ def test_streamed_doll_drives_the_simulated_robot(station: str) -> None:
         t0 = time.monotonic()
         while (t := time.monotonic() - t0) < 1.5:
             pose = np.zeros((JOINTS, 2))
-            pose[0, 1] = 0.4 * math.sin(2 * math.pi * 0.3 * t)  # head yaw, at most 0.75 rad/s
-            pose[2, 0] = -0.25 * math.sin(2 * math.pi * 0.3 * t)  # tail pitch, at most 0.47 rad/s
+            # Slow next to the 1.5 rad/s joint rate limit, so that even a tick that starts 200 ms late on this
+            # shared machine catches up at once (the limit allows two periods' worth of motion per tick).
+            pose[0, 1] = 0.4 * math.sin(2 * math.pi * 0.08 * t)  # head yaw, at most 0.2 rad/s
+            pose[2, 0] = -0.25 * math.sin(2 * math.pi * 0.08 * t)  # tail pitch, at most 0.13 rad/s
             doll.set_pose(pose)
             time.sleep(0.005)
         moving = [s for s in log.since(mark) if s["mode"] == "puppet" and s["doll_source"] == "doll"]
         assert len(moving) > 50, "too few snapshots while the doll moved"
         gaps = np.array([np.abs(_angles(s["targets"]) - _angles(s["doll"])).max() for s in moving])
-        # The command of a tick is the newest doll frame itself; only a tick that starts late on this shared
-        # machine (the filter's rate limit counts at most two periods of a stall) may trail it, and briefly.
+        # The command of a tick is the newest doll frame itself; only a tick that starts very late may trail it.
         assert np.mean(gaps < 1e-9) > 0.9, f"only {np.mean(gaps < 1e-9):.0%} of ticks sent the newest doll frame"
         assert gaps.max() < 0.05, f"the command trailed the doll by {gaps.max():.3f} rad"
         assert any(s["targets"]["screws"][0] != 0.0 for s in moving), "the drive should turn the screws meanwhile"

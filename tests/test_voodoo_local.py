@@ -50,19 +50,26 @@ def test_joint_count_bus_and_range_are_checked(tmp_path: Path) -> None:
     save_doll_config(default_sensor_map(3, bus=1, mux_address=0x70), three)
     with pytest.raises(DollError, match="bus 1, but --doll says i2c:2"):
         open_local_doll("i2c:2", str(three), PAPER_ROBOT)
-    # A calibration whose range leaves the robot's range (a wrong zero or sign, or the wrong robot) is refused.
+    # One joint calibrated beyond the robot's range (a wrong zero or sign) is refused, and named, even when
+    # every other joint is well inside.
     narrow_robot = replace(
         PAPER_ROBOT,
-        robot_limits=JointRange.symmetric_deg(45.0, 45.0, "box"),
-        doll_limits=JointRange.symmetric_deg(40.0, 40.0, "ellipse"),
+        robot_limits=JointRange.symmetric_deg(80.0, 80.0, "box"),
+        doll_limits=JointRange.symmetric_deg(70.0, 70.0, "ellipse"),
     )
     cfg = default_sensor_map(3, bus=1, mux_address=0x70)
+    cfg = replace(
+        cfg, sensors=tuple(tuple(replace(s, min_deg=-70.0, max_deg=70.0) for s in pair) for pair in cfg.sensors)
+    )
     pitch, yaw = cfg.sensors[1]
-    wide = replace(cfg, sensors=(cfg.sensors[0], (pitch, replace(yaw, max_deg=60.0)), cfg.sensors[2]))
+    wide = replace(cfg, sensors=(cfg.sensors[0], (pitch, replace(yaw, min_deg=-20.0, max_deg=90.0)), cfg.sensors[2]))
     bad = tmp_path / "wide.toml"
     save_doll_config(wide, bad)
-    with pytest.raises(DollError, match="leaves the robot's range"):
+    with pytest.raises(DollError, match=r"joint 1: .*leaves the robot's range"):
         open_local_doll("emulated", str(bad), narrow_robot)
+    good = tmp_path / "good.toml"
+    save_doll_config(cfg, good)
+    open_local_doll("emulated", str(good), narrow_robot).close()
 
 
 def test_a_doll_calibrated_inside_the_robots_range_opens(tmp_path: Path) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 from kinematics import SnakeGeometry
@@ -117,7 +118,12 @@ def open_local_doll(spec: str, config_path: str | None, geometry: SnakeGeometry)
         raise DollError("--doll i2c needs --doll-config doll.toml (make one with `arcsnake doll calibrate`)")
     if cfg.joints != joints:
         raise DollError(f"the doll file describes {cfg.joints} joints but the robot has {joints}")
-    check_doll_range(joint_range_from_config(cfg), geometry)
+    for k, pair in enumerate(cfg.sensors):  # joint by joint: one badly calibrated joint must not hide
+        one = replace(cfg, sensors=(pair,))
+        try:
+            check_doll_range(joint_range_from_config(one), geometry)
+        except DollError as exc:
+            raise DollError(f"joint {k}: {exc}") from None
     if bus is not None:
         for label, sensor in cfg.sensor_list():
             if sensor.bus != bus:
