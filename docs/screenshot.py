@@ -17,17 +17,9 @@ from PIL import Image
 from playwright.sync_api import sync_playwright
 
 from app.station import Station, StationOptions
+from app.view.chromium import CHROMIUM, CHROMIUM_ARGS
 
 OUT = Path(__file__).resolve().parent / "screenshot.png"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 
 
 def main() -> int:
@@ -46,7 +38,7 @@ def main() -> int:
 
         threading.Thread(target=hold_drive, daemon=True).start()
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS, headless=True)
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS), headless=True)
             page = browser.new_page(viewport={"width": 1280, "height": 720})
             page.goto(station.view_url or "")
             time.sleep(9.0)  # let the robot drive part of its circle and leave a trail

@@ -29,12 +29,13 @@ Every bad key gets a :class:`GeometryError` that names the key and says what was
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+
+from .tomlfile import read_toml_file
 
 LimitShape = Literal["box", "ellipse"]
 
@@ -345,14 +346,7 @@ def load_geometry(path: str | Path) -> SnakeGeometry:
         GeometryError: the file is missing, not TOML, or has a bad key (the message names the file and key).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise GeometryError(f"{path}: cannot read the robot description ({exc.strerror})") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise GeometryError(f"{path}: not valid TOML ({exc})") from exc
+    data = read_toml_file(path, "the robot description", GeometryError)
     try:
         return geometry_from_dict(data)
     except GeometryError as exc:

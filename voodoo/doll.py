@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -45,6 +44,7 @@ import numpy as np
 
 from kinematics import JointRange, SnakeGeometry
 from kinematics.geometry import GeometryError
+from kinematics.tomlfile import read_toml_file
 
 from .as5048b import (
     AS5048B,
@@ -262,14 +262,7 @@ def load_doll_config(path: str | Path) -> DollConfig:
         DollError: the file is missing, not TOML, or has a bad key (the message names the file and the key).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DollError(f"{path}: cannot read the doll file ({exc.strerror})") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise DollError(f"{path}: not valid TOML ({exc})") from exc
+    data = read_toml_file(path, "the doll file", DollError)
     try:
         return doll_config_from_dict(data)
     except DollError as exc:

@@ -19,10 +19,11 @@ Example TOML::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
+
+from kinematics.tomlfile import read_toml_file
 
 FaultKind = Literal["joint_stuck", "encoder_dropout", "segment_offline"]
 FAULT_KINDS: tuple[str, ...] = ("joint_stuck", "encoder_dropout", "segment_offline")
@@ -255,11 +256,7 @@ def sim_config_from_dict(table: dict[str, Any], key: str = "sim") -> SimConfig:
 
 def load_sim_config(path: str | Path, table: str = "sim") -> SimConfig:
     """Read the ``[sim]`` table (or ``table``) of a TOML file; a file without it gives the defaults."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise SimConfigError(f"{path}: cannot read the simulator configuration ({exc})") from exc
+    data = read_toml_file(path, "the simulator configuration", SimConfigError)
     return sim_config_from_dict(data.get(table, {}), table)
 
 

@@ -14,22 +14,13 @@ from pathlib import Path
 
 import pytest
 
+from app.view.chromium import CHROMIUM, CHROMIUM_ARGS
 from kinematics import PAPER_ROBOT, SnakeGeometry
 from robot_bridge import make_backend
 
-CHROMIUM = "/usr/bin/chromium"
 BROWSER_TEST_RATE_HZ = 12.0
 """Scene rate for the browser tests: headless Chromium renders WebGL in software on CI machines, and at 30+ Hz its
 main thread has no time left for the hold button's timers; the rate itself is exercised by bench/view.py."""
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 
 
 def free_port() -> int:
@@ -85,7 +76,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
         try:
             yield b
         finally:
