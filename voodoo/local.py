@@ -6,6 +6,7 @@ operator station itself) open their doll here, so the two read it the same way.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -24,6 +25,8 @@ from .doll import (
     load_doll_config,
 )
 from .emulated_bus import EmulatedDoll, demo_pose
+
+log = logging.getLogger(__name__)
 
 
 def smbus_factory(number: int) -> Any:
@@ -124,6 +127,10 @@ def open_local_doll(spec: str, config_path: str | None, geometry: SnakeGeometry)
             check_doll_range(joint_range_from_config(one), geometry)
         except DollError as exc:
             raise DollError(f"joint {k}: {exc}") from None
+        try:
+            check_doll_range(joint_range_from_config(one), geometry, require_within_doll_limits=True)
+        except DollError as exc:  # safe (doll input is projected into limits.doll), but the operator should know
+            log.warning("joint %d: %s; its input will be clamped to limits.doll", k, exc)
     if bus is not None:
         for label, sensor in cfg.sensor_list():
             if sensor.bus != bus:
