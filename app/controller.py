@@ -47,7 +47,14 @@ from typing import Any, Literal
 
 import numpy as np
 
-from kinematics import MotionPrediction, SnakeGeometry, predict_motion
+from kinematics import (
+    MotionPrediction,
+    SnakeGeometry,
+    SnakePoses,
+    forward_kinematics,
+    planar_pose_to_rotation,
+    predict_motion,
+)
 from kinematics.limits import JointLimitSet, doll_limit_set, robot_limit_set
 from kinematics.planar import m_config_turning_radius
 from robot_bridge import RobotBridge, RobotCommand, RobotState
@@ -71,7 +78,7 @@ from .modes import (
     validate_params,
 )
 from .safety import SafetyFilter, SafetyLimits
-from .snapshot import MODES, Alarm, HeadPose, Mode, Prediction, Snapshot
+from .snapshot import MODES, NEAR_LIMIT_RAD, Alarm, HeadPose, Mode, Prediction, Snapshot
 
 __all__ = [
     "KEEP",
@@ -889,6 +896,40 @@ class Controller:
             self._after_tick(dt)
         return snapshot
 
+    def _poses(
+        self, state: RobotState | None, head_pose: HeadPose | None, command: RobotCommand
+    ) -> tuple[SnakePoses, SnakePoses, np.ndarray | None]:
+        """World poses of the measured robot and of the commanded ghost, and the near-limit flags (for the views).
+
+        Views draw these and compute no kinematics of their own.
+        """
+        l = self.geometry.half_pitch_m
+        if (
+            state is not None
+            and state.segment_positions_world is not None
+            and state.segment_rotations_world is not None
+        ):
+            p = np.asarray(state.segment_positions_world, dtype=float)
+            r = np.asarray(state.segment_rotations_world, dtype=float)
+            robot = SnakePoses(p, r, p[:-1] - l * r[:-1, :, 0], r[1:])
+        else:
+            q = command.joint_targets if state is None else np.asarray(state.joint_angles, dtype=float)
+            q = np.where(np.isfinite(q), q, command.joint_targets)  # a joint that reads nothing is drawn as told
+            x, y, heading = (head_pose.x, head_pose.y, head_pose.heading) if head_pose else (0.0, 0.0, 0.0)
+            base = np.array([x, y, self.geometry.blade_tip_radius_m])
+            robot = forward_kinematics(q, l, planar_pose_to_rotation(heading), base)
+        ghost = forward_kinematics(command.joint_targets, l, robot.segment_rotations[0], robot.segment_positions[0])
+        near = None
+        if state is not None:
+            q = np.asarray(state.joint_angles, dtype=float)
+            known = np.isfinite(q).all(axis=-1)  # an offline segment or a dropped encoder reads NaN
+            q = np.where(known[:, None], q, 0.0)
+            near = (self.robot_limits.distance_to_boundary(q) < NEAR_LIMIT_RAD) | (
+                JointLimitSet.distance_to_singularity(q) < NEAR_LIMIT_RAD
+            )
+            near = near | ~known  # unknown is flagged too
+        return robot, ghost, near
+
     def _make_snapshot(
         self,
         now: float,
@@ -943,6 +984,7 @@ class Controller:
             fit = self._fitter.fit(now)
             if fit is not None:
                 fitted, fitted_center = fit.radius_m, np.array(fit.center)
+        robot_poses, ghost_poses, near = self._poses(state, head_pose, command)
         params: dict[str, float | str | None] = {"speed": intent.speed, **intent.shape.as_params()}
         self._seq += 1
         return Snapshot(
@@ -970,6 +1012,9 @@ class Controller:
             rate_hz=self.rate_hz,
             doll_source=intent.puppet_source,
             doll_age_s=now - intent.puppet_stamp if math.isfinite(intent.puppet_stamp) else None,
+            robot_poses=robot_poses,
+            ghost_poses=ghost_poses,
+            joint_near_limit=near,
             heartbeat_stamp=intent.drive_stamp if math.isfinite(intent.drive_stamp) else None,
         )
 

@@ -12,9 +12,12 @@ from typing import Literal
 
 import numpy as np
 
+from kinematics import SnakePoses
 from robot_bridge import RobotCommand, RobotState
 
 Mode = Literal["hold", "puppet", "tunneling", "m_config", "compliant", "gait"]
+NEAR_LIMIT_RAD = np.radians(8.0)
+"""A measured joint this close (radians) to a limit or the singularity is flagged in the snapshot."""
 MODES: tuple[Mode, ...] = ("hold", "puppet", "tunneling", "m_config", "compliant", "gait")
 Severity = Literal["info", "warning", "error"]
 
@@ -96,6 +99,12 @@ class Snapshot:
             the drive is released.
         doll_source: where the latest puppet angles came from (``"virtual"``, ``"api"``, ``"doll"``) or ``None``.
         doll_age_s: seconds since the latest puppet angles arrived (controller clock), ``None`` without any.
+        robot_poses: the measured robot in the world frame: the backend's world poses where it knows them (the
+            simulator), else forward kinematics of the measured joints from the head pose (or the origin, the head
+            resting at blade-tip height). Joint frames as :class:`kinematics.SnakePoses` gives them.
+        ghost_poses: the commanded joint targets posed from the measured head: "where the body is told to be".
+        joint_near_limit: ``(n - 1,)`` measured joints within ``NEAR_LIMIT_RAD`` of the robot's limits or of the
+            90 deg singularity (the view turns their rays amber).
     """
 
     seq: int
@@ -124,4 +133,7 @@ class Snapshot:
     rate_hz: float = 75.0
     doll_source: str | None = None
     doll_age_s: float | None = None
+    robot_poses: SnakePoses | None = None
+    ghost_poses: SnakePoses | None = None
+    joint_near_limit: np.ndarray | None = None
     heartbeat_stamp: float | None = None

@@ -28,8 +28,9 @@ Per frame only what changed is sent: poses are compared with what was last sent 
 (ghost, cones, rays) is one batched mesh per kind, so a frame is a few dozen messages (viser sends at most 128 in
 one websocket window: a frame stays one window).
 
-The view never computes kinematics of its own: measured poses come from the snapshot; the commanded ghost and the
-doll are posed by :func:`kinematics.forward_kinematics` in :func:`chain_poses`, the one helper that calls it.
+The view never computes kinematics of its own: the measured robot, the commanded ghost and the near-limit flags
+come from the snapshot (the controller poses them). Only the virtual doll, whose pose is the view's own input state
+while the operator drags it, is posed here, by :func:`kinematics.forward_kinematics` in :func:`chain_poses`.
 """
 
 from __future__ import annotations
@@ -71,8 +72,6 @@ TERRAIN_TINTS: dict[str, tuple[int, int, int]] = {
 """Grid cell colour per terrain name (the simulator's terrains, paper Table III)."""
 DEFAULT_TINT = (120, 120, 130)
 
-WARN_MARGIN_RAD = math.radians(8.0)
-"""The joint ray turns amber when it is within this angle of a robot limit or of the 90 deg singularity."""
 DOLL_SCALE = 0.5
 """Size of the virtual doll relative to the robot."""
 DOLL_OFFSET_HEAD_M = np.array([0.0, 0.9, 0.35])
@@ -115,19 +114,20 @@ class RobotPose:
 
 
 def measured_pose(snapshot: Snapshot, geometry: SnakeGeometry) -> RobotPose:
-    """World poses of the robot's segments from a snapshot.
+    """World poses of the robot's segments, as the controller put them in the snapshot (``robot_poses``).
 
-    The backend's world poses when it knows them (the simulator does); otherwise the measured joint angles posed
-    from the planar head pose (or the origin) by :func:`chain_poses`, with the bodies resting on the ground.
+    Older snapshots without them (none the controller publishes) fall back to the measured joints posed from the
+    head pose by :func:`chain_poses`.
     """
+    poses = snapshot.robot_poses
+    if poses is not None:
+        return RobotPose(np.asarray(poses.segment_positions), np.asarray(poses.segment_rotations))
     state = snapshot.state
-    if state is not None and state.segment_positions_world is not None and state.segment_rotations_world is not None:
-        return RobotPose(np.asarray(state.segment_positions_world), np.asarray(state.segment_rotations_world))
     q = state.joint_angles if state is not None else snapshot.command.joint_targets
     head = snapshot.head_pose
     x, y, heading = (head.x, head.y, head.heading) if head is not None else (0.0, 0.0, 0.0)
-    poses = chain_poses(q, geometry, planar_pose_to_rotation(heading), np.array([x, y, geometry.blade_tip_radius_m]))
-    return RobotPose(poses.segment_positions, poses.segment_rotations)
+    fallback = chain_poses(q, geometry, planar_pose_to_rotation(heading), np.array([x, y, geometry.blade_tip_radius_m]))
+    return RobotPose(fallback.segment_positions, fallback.segment_rotations)
 
 
 def wxyz_from_matrix(rotations: npt.ArrayLike) -> np.ndarray:
@@ -460,8 +460,10 @@ class SnakeScene:
         # Screws turn with the measured speed, integrated over the time between the drawn snapshots.
         if state is not None:
             self.screw_angles = np.mod(self.screw_angles + np.asarray(state.screw_speeds) * dt, 2 * math.pi)
-        # Ghost: the commanded joint targets, rooted at the measured head pose.
-        ghost = chain_poses(snapshot.command.joint_targets, g, pose.rotations[0], pose.positions[0])
+        # Ghost: the commanded joint targets, rooted at the measured head pose (posed by the controller).
+        ghost = snapshot.ghost_poses
+        if ghost is None:
+            ghost = chain_poses(snapshot.command.joint_targets, g, pose.rotations[0], pose.positions[0])
         n = g.segments
         wxyz_all = wxyz_from_matrix(np.concatenate([pose.rotations, ghost.segment_rotations]))  # one call for both
         wxyz, gw = wxyz_all[:n], wxyz_all[n:]
@@ -478,9 +480,9 @@ class SnakeScene:
             for cone in self._cones:
                 cone.set(joint_pos, jw)
             self._rays.set(joint_pos, quat_multiply(jw, rotation_between_x(joint_direction(q))))
-            warn = (self.robot_limits.distance_to_boundary(q) < WARN_MARGIN_RAD) | (
-                JointLimitSet.distance_to_singularity(q) < WARN_MARGIN_RAD
-            )
+            warn = snapshot.joint_near_limit
+            if warn is None:
+                warn = np.zeros(g.joints, dtype=bool)
             if np.any(warn != self._ray_warn):
                 self._ray_warn = warn
                 colors = np.where(warn[:, None], np.array(RAY_WARN_COLOR), np.array(RAY_COLOR)).astype(np.uint8)
