@@ -542,3 +542,26 @@ def test_a_robot_beyond_the_doll_range_can_still_be_engaged(h: Harness) -> None:
     snap = h.tick(60)
     assert "doll_mismatch" not in {a.code for a in snap.alarms}
     np.testing.assert_allclose(snap.command.joint_targets, at_limit, atol=1e-6)
+
+
+def test_snapshot_carries_the_poses_the_views_draw(h: Harness) -> None:
+    h.tick(3)
+    h.controller.set_mode("tunneling", {"turning_radius_m": 0.19}, h.token)  # up to 87.5 deg: near the limit
+    snap = h.tick(150)
+    state = snap.state
+    np.testing.assert_allclose(snap.robot_poses.segment_positions, state.segment_positions_world)
+    joints = snap.robot_poses.joint_positions
+    np.testing.assert_allclose(
+        joints, state.segment_positions_world[:-1] - h.geometry.half_pitch_m * state.segment_rotations_world[:-1, :, 0]
+    )
+    ghost = K.forward_kinematics(
+        snap.command.joint_targets,
+        h.geometry.half_pitch_m,
+        state.segment_rotations_world[0],
+        state.segment_positions_world[0],
+    )
+    np.testing.assert_allclose(snap.ghost_poses.segment_positions, ghost.segment_positions)
+    assert snap.joint_near_limit is not None and bool(np.all(snap.joint_near_limit))
+    h.controller.set_mode("tunneling", {"turning_radius_m": 2.0}, h.token)
+    snap = h.tick(150)
+    assert not np.any(snap.joint_near_limit)
