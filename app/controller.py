@@ -458,15 +458,16 @@ class Controller:
             robot = self._prev.joint_targets
         else:
             return
-        message = _engagement_gap(
-            it.puppet_angles,
-            it.puppet_mask,
-            robot,
-            self.doll_limits if it.puppet_source in ("virtual", "doll") else None,
-            self.config.puppet_engage_tolerance_deg,
-        )
+        message = self._engagement_gap(it.puppet_angles, it.puppet_mask, robot, it.puppet_source)
         if message is not None:
             raise ControlError(message, status=409, code="doll_mismatch")
+
+    def _engagement_gap(
+        self, puppet: np.ndarray, mask: np.ndarray | None, robot: np.ndarray, source: PuppetSource | None
+    ) -> str | None:
+        """:func:`_engagement_gap` with this controller's doll limits (for doll input) and tolerance."""
+        doll_limits = self.doll_limits if source in ("virtual", "doll") else None
+        return _engagement_gap(puppet, mask, robot, doll_limits, self.config.puppet_engage_tolerance_deg)
 
     def _puppet_mismatch(self, intent: _Intent, commanded: np.ndarray) -> str | None:
         """Re-check engagement whenever the puppet input changes hands (tick thread only).
@@ -482,13 +483,7 @@ class Controller:
         key = (intent.mode_epoch, intent.puppet_source, intent.doll_epoch)
         if intent.puppet_angles is None or self.config.puppet_engage == "ramp" or self._engaged == key:
             return None
-        message = _engagement_gap(
-            intent.puppet_angles,
-            intent.puppet_mask,
-            commanded,
-            self.doll_limits if intent.puppet_source in ("virtual", "doll") else None,
-            self.config.puppet_engage_tolerance_deg,
-        )
+        message = self._engagement_gap(intent.puppet_angles, intent.puppet_mask, commanded, intent.puppet_source)
         if message is None:
             self._engaged = key
         return message
@@ -617,13 +612,7 @@ class Controller:
                         code="doll_streaming",
                     )
                 if self._prev is not None and self.config.puppet_engage == "refuse":
-                    message = _engagement_gap(
-                        q,
-                        mask,
-                        self._prev.joint_targets,
-                        self.doll_limits if source in ("virtual", "doll") else None,
-                        self.config.puppet_engage_tolerance_deg,
-                    )
+                    message = self._engagement_gap(q, mask, self._prev.joint_targets, source)
                     if message is not None:
                         raise ControlError(message, status=409, code="doll_mismatch")
             self._intent.puppet_angles = q
