@@ -116,18 +116,15 @@ class RobotPose:
 def measured_pose(snapshot: Snapshot, geometry: SnakeGeometry) -> RobotPose:
     """World poses of the robot's segments, as the controller put them in the snapshot (``robot_poses``).
 
-    Older snapshots without them (none the controller publishes) fall back to the measured joints posed from the
-    head pose by :func:`chain_poses`.
+    Raises:
+        ValueError: the snapshot carries no poses (every snapshot the controller publishes does).
     """
     poses = snapshot.robot_poses
-    if poses is not None:
-        return RobotPose(np.asarray(poses.segment_positions), np.asarray(poses.segment_rotations))
-    state = snapshot.state
-    q = state.joint_angles if state is not None else snapshot.command.joint_targets
-    head = snapshot.head_pose
-    x, y, heading = (head.x, head.y, head.heading) if head is not None else (0.0, 0.0, 0.0)
-    fallback = chain_poses(q, geometry, planar_pose_to_rotation(heading), np.array([x, y, geometry.blade_tip_radius_m]))
-    return RobotPose(fallback.segment_positions, fallback.segment_rotations)
+    if poses is None:
+        raise ValueError("the snapshot carries no robot_poses: the view draws the controller's snapshots only")
+    if poses.segment_positions.shape[0] != geometry.segments:
+        raise ValueError(f"the snapshot has {poses.segment_positions.shape[0]} segments, the view {geometry.segments}")
+    return RobotPose(np.asarray(poses.segment_positions), np.asarray(poses.segment_rotations))
 
 
 def wxyz_from_matrix(rotations: npt.ArrayLike) -> np.ndarray:
@@ -463,7 +460,7 @@ class SnakeScene:
         # Ghost: the commanded joint targets, rooted at the measured head pose (posed by the controller).
         ghost = snapshot.ghost_poses
         if ghost is None:
-            ghost = chain_poses(snapshot.command.joint_targets, g, pose.rotations[0], pose.positions[0])
+            raise ValueError("the snapshot carries no ghost_poses: the view draws the controller's snapshots only")
         n = g.segments
         wxyz_all = wxyz_from_matrix(np.concatenate([pose.rotations, ghost.segment_rotations]))  # one call for both
         wxyz, gw = wxyz_all[:n], wxyz_all[n:]
@@ -481,7 +478,7 @@ class SnakeScene:
                 cone.set(joint_pos, jw)
             self._rays.set(joint_pos, quat_multiply(jw, rotation_between_x(joint_direction(q))))
             warn = snapshot.joint_near_limit
-            if warn is None:
+            if warn is None:  # no telemetry yet: nothing measured is near a limit
                 warn = np.zeros(g.joints, dtype=bool)
             if np.any(warn != self._ray_warn):
                 self._ray_warn = warn
